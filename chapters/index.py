@@ -11,19 +11,25 @@
 # ---
 
 # %% [markdown]
-# # The whole replication — scoreboard, studies, errata (`reports/index.html`)
+# # The whole replication — main findings, scoreboard, errata (`reports/index.html`)
 #
-# Reads the chapter reports (`reports/chapterN/comparison.csv`); run after the chapters.
+# Reads what the chapters wrote (`reports/chapterN/comparison.csv`, `claims.csv`,
+# `report.md`); run after the chapters: `python -m pipeline index`. Imports only the light
+# modules (no python-control, no matplotlib): it reads tables and writes a page.
 
 # %%
+from pathlib import Path
+
+import pandas as pd
 
 from pipeline import metrics, summary
-from pipeline.chapter import ROOT
 from pipeline.compare import __doc__ as TOLERANCE_RULE
 from pipeline.outputs import write_atomically
-from pipeline.report import Report
+from pipeline.report import Report, scoreboard_sentence
 
+ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = ["chapter4", "chapter5", "chapter6", "chapter7"]
+MAX_CLAIMS = 6            # per chapter on the index (all of them: the chapter report)
 # Which printed numbers belong to which study (id patterns of comparison.csv).
 STUDIES = [
     ("chapter4", "§4.2 PSS: LQR K1 vs place K2, Alg. I and II", r"(4\.2/|T4\.1/)"),
@@ -41,59 +47,130 @@ STUDIES = [
     ("chapter7", "§7.3 switching matrices", r"S_d[dw]/"),
     ("chapter7", "Tables 7.1–7.13: Mp, Ts, J", r"T7\."),
 ]
-comparisons = summary.load_comparisons(ROOT / "reports", CHAPTERS)
-report = Report("Replication of 'Optimal Switching Strategy for Power System with FACTS "
-                "Based Controllers'")
-report.text("Every number the thesis prints, compared with what this pipeline computes "
-            "from the thesis's own models. Chapter reports: " + ", ".join(
-                f"`{ch}/report.html`" for ch in CHAPTERS) + ". Made by `chapters/index.py` "
-            "from the chapters' `comparison.csv`.")
-report.text("Beyond the thesis: `physics/report.html` (the models from machine data, ANDES "
-            "agreement, the designs through a fault on the nonlinear plant; `make physics`), "
-            "`studies/two_points/report.html` (a study on a system that is not the thesis's; "
-            "`python -m pipeline study FILE`) and `sweeps/<name>/report.html` (where switching "
-            "helps over load and line; `make sweep`).")
+# Reports beyond the thesis: (glob under reports/, what it is, how to make it).
+BEYOND = [
+    ("physics/report.html", "the models from machine data, ANDES agreement, the designs "
+                            "through a fault on the nonlinear plant", "make physics"),
+    ("studies/*/report.html", "a study on a system that is not the thesis's",
+     "python -m pipeline study FILE"),
+    ("sweeps/*/report.html", "where switching helps over load and line", "make sweep"),
+]
 
-# %%
-report.heading("Scoreboard")
-report.table(summary.chapter_table(comparisons), "Printed numbers per verdict, per chapter",
-             verdict_column="")
-studies = summary.study_table(comparisons, STUDIES)
-report.table(studies, "Per study, with the verdict in ReScience's terms — full: every "
-             "compared number reproduced or explained as an erratum; partial: some; failed: "
-             "none; not assessable: no printed number survives (ours only)",
-             verdict_column="")
 
-# %%
-report.heading("What each chapter ran")
-for ch in CHAPTERS:
-    md = (ROOT / "reports" / ch / "report.md").read_text(encoding="utf-8")
-    setup = next((line for line in md.splitlines() if line.startswith("**Set-up.**")), "")
-    report.heading(f"{ch} — `{ch}/report.html`", 3)
-    report.text(setup + f"\n\nFigures and tables, each with the script and library "
-                f"function that made it: `{ch}/report.html`; every printed number with its "
-                f"verdict: `{ch}/comparison.csv`.")
+def chapter_title(reports, chapter):
+    """The chapter report's title (the first line of its report.md)."""
+    path = reports / chapter / "report.md"
+    first = path.read_text(encoding="utf-8").split("\n", 1)[0] if path.exists() else ""
+    return first.lstrip("# ").strip() or chapter
 
-# %%
-report.heading("Errata — where the print contradicts itself")
-report.table(summary.errata(comparisons), "Printed items with erratum rows; the evidence "
-             "is the print's own (a symmetric partner, a lost factor, a digit count)",
-             verdict_column="")
-model_files = sorted((ROOT / "data/models").glob("chapter*.toml"))
-report.heading("How garbled model entries were read", 3)
-report.table(summary.model_readings(model_files), "Readings of data/models/*.toml with the "
-             "downstream printed numbers that confirm them", verdict_column="")
 
-# %%
-report.heading("Definitions")
-report.text("\n".join(f"- **{k}** — {v}" for k, v in metrics.DEFINITIONS.items()) +
-            "\n- **Ess** — RMS of Δω over the last 2 s of a noisy run (chapter 5).")
-report.text(TOLERANCE_RULE.split("\n\n", 1)[1])
+def read_claims(reports):
+    """``{chapter: claims DataFrame}`` of the chapters that wrote a claims.csv."""
+    return {ch: pd.read_csv(p) for ch in CHAPTERS
+            if (p := reports / ch / "claims.csv").exists()}
 
-# Both files at once: the HTML embeds the chapter figures, the Markdown links them.
-html = report.html(ROOT / "reports")
-write_atomically(ROOT / "reports" / "README.md", report.markdown(ROOT / "reports"))
-write_atomically(ROOT / "reports" / "index.html", html)
-verdicts = studies["replication"].value_counts()
-print("index: " + ", ".join(f"{n} {v}" for v, n in verdicts.items()) + " studies; "
-      "reports/index.html")
+
+def main_findings(report, reports, comparisons, claims, studies):
+    """Per chapter: the scoreboard in a sentence and the claims tested (or, without
+    claims, the verdict per study), each one click from its evidence."""
+    report.section("Main findings")
+    for ch in CHAPTERS:
+        report.heading(f"[{chapter_title(reports, ch)}]({ch}/report.html)", 3)
+        report.text(scoreboard_sentence(comparisons[ch]) +
+                    f" [Printed against ours]({ch}/report.html#printed-against-ours) · "
+                    f"[comparison.csv]({ch}/comparison.csv)")
+        if ch in claims:
+            shown = claims[ch].head(MAX_CLAIMS)
+            report.claims(shown, link_prefix=f"{ch}/", brief=True)
+            if len(claims[ch]) > len(shown):
+                report.text(f"… and {len(claims[ch]) - len(shown)} more: "
+                            f"[all claims]({ch}/report.html#findings), "
+                            f"[claims.csv]({ch}/claims.csv).")
+        else:
+            rows = studies[studies["chapter"] == ch]
+            report.text("\n".join(
+                f"- {r['study']}: **{r['replication']}** ({r['reproduced']} reproduced, "
+                f"{r['erratum']} errata, {r['differs']} differ; {r['not-printed']} lost)"
+                for r in rows.to_dict("records")))
+
+
+def beyond_the_thesis(report, reports):
+    report.section("Beyond the thesis")
+    lines = []
+    for pattern, what, how in BEYOND:
+        found = sorted(p for p in reports.glob(pattern) if ".cache" not in p.parts)
+        if found:
+            lines += [f"- [{p.relative_to(reports).as_posix()}]"
+                      f"({p.relative_to(reports).as_posix()}) — {what}" for p in found]
+        else:
+            lines.append(f"- `{pattern}` — {what}: not built here (`{how}`)")
+    report.text("\n".join(lines))
+
+
+def write_claims(reports, claims):
+    """``reports/claims.csv``: every chapter's claims, one table (none: no file)."""
+    path = reports / "claims.csv"
+    if claims:
+        table = pd.concat(claims.values(), ignore_index=True)
+        write_atomically(path, table.to_csv(index=False, float_format="%.10g"))
+    elif path.exists():
+        path.unlink()         # stale: no chapter has claims any more
+
+
+def build(reports):
+    """Write ``index.html``, ``README.md`` and ``claims.csv`` into ``reports``."""
+    reports = Path(reports)
+    comparisons = summary.load_comparisons(reports, CHAPTERS)
+    claims = read_claims(reports)
+    studies = summary.study_table(comparisons, STUDIES)
+    report = Report("Replication of 'Optimal Switching Strategy for Power System with FACTS "
+                    "Based Controllers'")
+    report.text("Every number the thesis prints, compared with what this pipeline computes "
+                "from the thesis's own models, and the thesis's claims tested on our numbers. "
+                "Each chapter below links to its report; made by `chapters/index.py`.")
+    main_findings(report, reports, comparisons, claims, studies)
+    beyond_the_thesis(report, reports)
+
+    report.section("Scoreboard")
+    report.table(summary.chapter_table(comparisons), "Printed numbers per verdict, per "
+                 "chapter", verdict_column="")
+    report.table(studies, "Per study, with the verdict in ReScience's terms — full: every "
+                 "compared number reproduced or explained as an erratum; partial: some; "
+                 "failed: none; not assessable: no printed number survives (ours only)",
+                 verdict_column="replication")
+
+    report.section("What each chapter ran")
+    for ch in CHAPTERS:
+        md = (reports / ch / "report.md").read_text(encoding="utf-8")
+        setup = next((line for line in md.splitlines() if line.startswith("**Set-up.**")), "")
+        report.heading(chapter_title(reports, ch), 3)
+        report.text(setup + f"\n\nFigures and tables, each with the script and library "
+                    f"function that made it: [{ch}/report.html]({ch}/report.html); every "
+                    f"printed number with its verdict: [{ch}/comparison.csv]"
+                    f"({ch}/comparison.csv).")
+
+    report.section("Errata — where the print contradicts itself")
+    report.table(summary.errata(comparisons), "Printed items with erratum rows; the evidence "
+                 "is the print's own (a symmetric partner, a lost factor, a digit count)",
+                 verdict_column="")
+    model_files = sorted((ROOT / "data/models").glob("chapter*.toml"))
+    report.heading("How garbled model entries were read", 3)
+    report.table(summary.model_readings(model_files), "Readings of data/models/*.toml with "
+                 "the downstream printed numbers that confirm them", verdict_column="")
+
+    report.section("Definitions")
+    report.text("\n".join(f"- **{k}** — {v}" for k, v in metrics.DEFINITIONS.items()) +
+                "\n- **Ess** — RMS of Δω over the last 2 s of a noisy run (chapter 5).")
+    report.text(TOLERANCE_RULE.split("\n\n", 1)[1])
+
+    # Both files at once: the HTML embeds nothing, the Markdown links the same files.
+    write_atomically(reports / "README.md", report.markdown(reports))
+    write_atomically(reports / "index.html", report.html(reports))
+    write_claims(reports, claims)
+    verdicts = studies["replication"].value_counts()
+    print("index: " + ", ".join(f"{n} {v}" for v, n in verdicts.items()) + " studies; "
+          f"{sum(len(c) for c in claims.values())} claims; {reports / 'index.html'}")
+
+
+if __name__ == "__main__":
+    build(ROOT / "reports")

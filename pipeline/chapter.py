@@ -8,6 +8,9 @@ go through the study layer (``pipeline.study``), the numerics live in ``design``
 """
 from __future__ import annotations
 
+import importlib
+import importlib.util
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,10 +20,12 @@ from . import compare, metrics
 from .artifacts import CSV_FLOAT, Artifacts
 from .model import DataError, load_models, read_toml, require
 from .outputs import OutputDir
+from .report import Report, scoreboard, scoreboard_sentence, side_by_side
 from .study import switching_events
 
 ROOT = Path(__file__).resolve().parents[1]
-__all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts"]
+__all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts",
+           "evaluate_claims"]
 
 
 @dataclass(frozen=True)
@@ -107,26 +112,69 @@ class ChapterRun:
             "pipeline.simulate.simulate_switched")
 
     def finish(self, extra_definitions=""):
-        """Write comparison, tables, figures, recording and report; replace the old outputs."""
+        """Write comparison, claims, tables, figures, recording and report; replace the old
+        outputs.
+
+        The report opens with the findings (the chapter's claims tested, when
+        ``pipeline.claims`` exists), then the scoreboard, then every printed item beside
+        ours in its printed shape, then the script's sections (from its Markdown cells),
+        then the comparison's details.
+        """
         report = self.artifacts.report
+        report.home = "../index.html"
+        cmp = self.ledger.table()
+        claims = evaluate_claims(self.name, self.artifacts.tables, cmp)
+        report.sections_from_script(ROOT / self.script, preamble="What was run")
+        score = scoreboard(cmp)
+
+        front = Report(report.title)
+        front.section("Findings")
+        if claims is None:
+            front.text("*The chapter's claims are not evaluated here: this checkout has no "
+                       "`pipeline.claims`.* What the printed numbers show is in the scoreboard "
+                       "below.")
+        else:
+            front.text(f"What the thesis claims in this chapter, each tested on our numbers "
+                       f"({len(claims)} claims; [claims.csv](claims.csv)).")
+            front.claims(claims)
+        front.section("Scoreboard")
+        front.text(scoreboard_sentence(cmp) + f" Every row: [comparison.csv](comparison.csv).")
+        front.table(score, "Printed numbers by verdict", "verdict")
+        front.section("Printed against ours")
+        front.grids(side_by_side(self.printed, cmp),
+                    "Every printed gain, matrix and table in the thesis's layout. Each cell: "
+                    "**printed | ours** (ours at the printed scale, two digits finer). Green: "
+                    "reproduced; amber: erratum (the print contradicts itself); red: differs; "
+                    "grey: not compared. **†**: a reading reproduces the print (listed under "
+                    "the grid). Hover over a cell for |diff|, tolerance and note.")
+        report.blocks[:0] = front.blocks
+
+        report.section("The comparison in detail")
+        report.text(compare.__doc__.split("\n\n", 1)[1])
         report.text("**Definitions.** " + " ".join(
             f"{k}: {v}." for k, v in metrics.DEFINITIONS.items()) + extra_definitions)
-        cmp = self.ledger.table()
-        score = compare.scoreboard(cmp)
-        report.blocks.insert(0, ("t", score, "Scoreboard: printed numbers by verdict",
-                                 "verdict"))
-        report.text(compare.__doc__.split("\n\n", 1)[1])
         report.table(compare.summary(cmp), "Per printed item (gain vector, matrix, table): "
                      "entries by verdict; worst |diff| / tolerance", verdict_column="")
         report.table(cmp[~cmp.verdict.isin(["reproduced", "not-printed"])],
                      f"Every printed number that is not reproduced, with its evidence (all "
-                     f"rows: comparison.csv, made by {self.script})")
+                     f"rows: `comparison.csv`, made by {self.script})")
         self.artifacts.add_csv("comparison.csv", cmp)
+        if claims is not None:
+            self.artifacts.add_csv("claims.csv", claims)
         self.artifacts.write(self.out, self.name)
         counts = ", ".join(f"{r.verdict} {r.count}" for r in score.itertuples())
         print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}); "
               f"outputs in {self.out.target}")
         return cmp
+
+
+def evaluate_claims(name, tables, comparison):
+    """The chapter's claims tested by ``pipeline.claims.evaluate``, or None where this
+    checkout has no such module."""
+    module = f"{__package__}.claims"
+    if module not in sys.modules and importlib.util.find_spec(module) is None:
+        return None
+    return importlib.import_module(module).evaluate(name, tables, comparison)
 
 
 def experiment_name(key):

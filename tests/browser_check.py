@@ -2,13 +2,16 @@
 
 For each page: Chromium renders it to a screenshot (must not be blank) and dumps the DOM it
 built; every <img> must carry an embedded PNG that decodes, every <table> must have rows,
-and nothing may point at the network. Exit code 1 on any failure (one line per problem).
+nothing may point at the network, every in-page link (the contents list) must reach an
+element with that id, every relative link a file, and no Markdown mark (a backtick, ``**``)
+may be left in the text a reader sees. Exit code 1 on any failure (one line per problem).
 
 Usage: python tests/browser_check.py PAGE.html [PAGE.html ...]
 """
 from __future__ import annotations
 
 import base64
+import html
 import re
 import shutil
 import subprocess
@@ -54,6 +57,13 @@ def check(page, exe, shots):
             problems.append(f"{page}: table {i + 1} is empty")
     if re.search(r"(src|href)=\"https?://", dom):
         problems.append(f"{page}: points at the network")
+    problems += links(page, dom)
+    text = html.unescape(re.sub(r"<[^>]+>", " ", re.sub(
+        r"<(code|pre|style|title)\b.*?</\1>", " ", dom, flags=re.S)))
+    for mark in ("`", "**"):
+        if mark in text:
+            at = text.index(mark)
+            problems.append(f"{page}: Markdown left in the text: {text[at - 30:at + 30]!r}")
     if not shot.exists():
         problems.append(f"{page}: no screenshot")
     else:
@@ -63,6 +73,22 @@ def check(page, exe, shots):
             problems.append(f"{page}: the screenshot is blank")
     print(f"{page}: {len(images)} images, "
           f"{len(re.findall(r'<table', dom))} tables, screenshot {shot}")
+    return problems
+
+
+def links(page, dom):
+    """Problems with the page's links: anchors without a target, files that are not there."""
+    problems, ids = [], set(re.findall(r'\sid="([^"]+)"', dom))
+    for href in re.findall(r'<a [^>]*href="([^"]+)"', dom):
+        href = html.unescape(href)
+        if href.startswith(("http:", "https:", "mailto:", "data:")):
+            continue
+        path, _, anchor = href.partition("#")
+        if not path:
+            if anchor not in ids:
+                problems.append(f"{page}: link #{anchor} has no target on the page")
+        elif not (Path(page).parent / path).is_file():
+            problems.append(f"{page}: link {href} names no file")
     return problems
 
 
