@@ -76,7 +76,7 @@ class ChapterRun:
         self.out = OutputDir(options.out or ROOT / "reports" / default)
         self.models = load_models(self.model_file)
         self.printed = read_toml(self.printed_file)
-        self.ledger = compare.Ledger(self.printed_file)
+        self.ledger = compare.Ledger(self.printed_file, self.printed)
         self.artifacts = Artifacts(title, script, name)
         self.report = self.artifacts.report
         self.artifacts.report.text(f"**Models:** `{self._shown(self.model_file)}`; printed "

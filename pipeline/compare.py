@@ -11,6 +11,13 @@ Verdicts:
   value, a factor was lost); the row's note gives the evidence and the reading compared;
 * ``not-printed`` — the thesis's cell is lost in the text: our value only;
 * ``not-reproducible`` — the data needed to compute it are missing.
+
+A ``differs`` row is *explained* when a named **reading** reproduces the print — a value
+computed another way (e.g. from the thesis's printed, rounded gains instead of ours), or
+the print read as our value truncated instead of rounded — or when its note states the
+cause with evidence (``differs_note`` of the printed entry, or a note the chapter sets).
+The reading's name and value are their own columns; the verdict stays ``differs``. Every
+other ``differs`` row gets a note listing the readings tried and the closest value.
 """
 from __future__ import annotations
 
@@ -24,7 +31,9 @@ from .errors import DataError
 
 VERDICTS = ("reproduced", "differs", "erratum", "not-printed", "not-reproducible")
 COLUMNS = ["id", "location", "quantity", "thesis", "reproduced", "abs_diff", "rel_diff",
-           "tolerance", "verdict", "note"]
+           "tolerance", "verdict", "reading", "reading_value", "explained", "note"]
+TRUNCATED = "truncated, not rounded"
+COMPARED = ("reproduced", "differs", "erratum")   # verdicts of numbers actually compared
 
 
 def parse_printed(text, path="", key=""):
@@ -46,8 +55,22 @@ def parse_factor(text, path="", key=""):
         raise DataError(path, key, f"not a factor: {text!r}") from None
 
 
+def is_truncation(printed, value, factor=1.0):
+    """Whether ``printed`` is ``value`` truncated (cut toward zero) to the printed digits:
+    the same sign, and ``|value|`` at most one unit of the last digit above ``|printed|``.
+
+    A named reading of its own, never a wider tolerance: a print that rounds would put
+    ``value`` within half a unit on either side.
+    """
+    p, half = parse_printed(printed)
+    p, unit = p * factor, 2 * half * factor
+    if value == 0 or (p != 0 and np.sign(p) != np.sign(value)):
+        return False
+    return abs(p) <= abs(value) < abs(p) + unit * (1 - 1e-9)
+
+
 def row(id, location, quantity, printed=None, ours=None, factor=1.0, note="",
-        erratum=None):
+        erratum=None, readings=()):
     """One comparison row.
 
     Parameters
@@ -60,9 +83,13 @@ def row(id, location, quantity, printed=None, ours=None, factor=1.0, note="",
         Printed multiplier of ``printed``.
     erratum : str, optional
         Evidence that the print is inconsistent here; a mismatch then gets ``erratum``.
+    readings : sequence of (str, float)
+        Values computed another way (label, value), tried in order when ours differs; the
+        first that reproduces the print names the row's ``reading``. Truncation of ours is
+        tried first.
     """
     rec = dict.fromkeys(COLUMNS, "")
-    rec.update(id=id, location=location, quantity=quantity, note=note)
+    rec.update(id=id, location=location, quantity=quantity, note=note, reading_value=np.nan)
     rec["reproduced"] = np.nan if ours is None else float(ours)
     if printed is None:
         rec.update(thesis=np.nan, abs_diff=np.nan, rel_diff=np.nan, tolerance=np.nan,
@@ -83,12 +110,106 @@ def row(id, location, quantity, printed=None, ours=None, factor=1.0, note="",
         rec["note"] = (note + "; " if note else "") + erratum
     else:
         rec["verdict"] = "differs"
+        _try_readings(rec, printed, float(ours), factor, readings)
     return rec
+
+
+def _try_readings(rec, printed, ours, factor, readings):
+    """Name the first reading that reproduces a differing print; keep what was tried."""
+    value, tol = parse_printed(printed)
+    value, tol = value * factor, tol * factor
+    tried = [(TRUNCATED, ours)] + [(label, float(v)) for label, v in readings]
+    rec["_tried"] = tried
+    for label, v in tried:
+        fits = (is_truncation(printed, v, factor) if label == TRUNCATED
+                else np.isfinite(v) and abs(v - value) <= tol * (1 + 1e-9))
+        if fits:
+            rec.update(reading=label, reading_value=v)
+            return
 
 
 def table(rows):
     """Rows → a DataFrame with the standard columns."""
     return pd.DataFrame(list(rows), columns=COLUMNS)
+
+
+def finish_row(rec, cause=""):
+    """Set ``explained`` and, for a differing row with neither a reading nor a note, the
+    note of what was tried (``cause``: the printed entry's ``differs_note``)."""
+    tried = rec.pop("_tried", [])
+    refuted = rec.pop("_refuted", None)
+    if rec["verdict"] not in COMPARED:
+        rec["explained"] = ""
+        return rec
+    if rec["verdict"] == "differs" and not rec["note"]:
+        rec["note"] = cause or (rec["reading"] and _reading_note(rec))
+    explained = rec["verdict"] != "differs" or bool(rec["reading"] or rec["note"])
+    rec["explained"] = "yes" if explained else "no"
+    if not explained:
+        rec["note"] = _tried_note(rec, tried)
+        if refuted:
+            rec["note"] += (f"; truncation fits this entry but not the item's "
+                            f"{', '.join(refuted[:4])}{' …' if len(refuted) > 4 else ''}")
+    return rec
+
+
+def item_of(row_id):
+    """The printed item a row belongs to: its id before the entry index ``[...]``."""
+    return re.sub(r"\[.*$", "", row_id)
+
+
+def _truncation_refuted(rows):
+    """``{(item, tolerance): entries}`` where some compared entry printed with that many
+    digits is *not* ours truncated (the print rounds it up, or lies more than a unit
+    below): truncation cannot be how those entries were cut."""
+    out = {}
+    for r in rows:
+        if r["verdict"] not in COMPARED or not np.isfinite(r["reproduced"]):
+            continue
+        p, v, unit = r["thesis"], r["reproduced"], 2 * r["tolerance"]
+        same_side = p == 0 or np.sign(p) == np.sign(v)
+        if not (same_side and abs(p) <= abs(v) < abs(p) + unit * (1 - 1e-9)):
+            out.setdefault((item_of(r["id"]), r["tolerance"]), []).append(
+                r["id"][len(item_of(r["id"])):])
+    return out
+
+
+def _reading_note(rec):
+    ratio = rec["abs_diff"] / rec["tolerance"]
+    return (f"the print is {rec['reading']} ({rec['reading_value']:.6g})" if
+            rec["reading"] == TRUNCATED else
+            f"reproduced {rec['reading']} ({rec['reading_value']:.6g})") + \
+        f"; ours is {ratio:.3g} × the tolerance away"
+
+
+def _tried_note(rec, tried):
+    value = rec["thesis"]
+    readings = [(label, v) for label, v in tried if label != TRUNCATED]
+    closest = min([("ours", rec["reproduced"])] + readings, key=lambda lv: abs(lv[1] - value))
+    names = ", ".join(["rounding and truncation of ours"] + [label for label, _ in readings])
+    return (f"unexplained: tried {names}; closest {closest[0]} {closest[1]:.6g} "
+            f"({abs(closest[1] - value) / rec['tolerance']:.3g} × the tolerance)")
+
+
+def explained_share(df):
+    """Per verdict and reading: how many compared numbers are reproduced or explained.
+
+    Returns a one-row-per-class table (reproduced, erratum, differs with a reading,
+    differs with a stated cause, differs unexplained) and the explained share of the
+    compared numbers.
+    """
+    c = df[df["verdict"].isin(COMPARED)]
+    differs = c[c["verdict"] == "differs"]
+    with_reading = differs["reading"].fillna("").ne("")
+    classes = {"reproduced": int((c["verdict"] == "reproduced").sum()),
+               "erratum": int((c["verdict"] == "erratum").sum()),
+               "differs, a reading reproduces it": int(with_reading.sum()),
+               "differs, cause stated": int((~with_reading & differs["explained"].eq("yes")).sum()),
+               "differs, unexplained": int(differs["explained"].eq("no").sum())}
+    out = pd.DataFrame({"class": list(classes), "count": list(classes.values())})
+    total = max(len(c), 1)
+    out["share"] = out["count"] / total
+    return out
 
 
 def scoreboard(df):
@@ -144,17 +265,41 @@ class Ledger:
         The printed-value file the entries come from (named in errors).
     """
 
-    def __init__(self, printed_file=""):
+    def __init__(self, printed_file="", printed=None):
         self.printed_file = printed_file
         self.rows = []
+        self.entries = {e["id"]: e for v in (printed or {}).values() if isinstance(v, list)
+                        for e in v if isinstance(e, dict) and "id" in e}
+
+    def cause(self, row_id):
+        """The ``differs_note`` of the printed entry a row belongs to (its id, or the
+        longest ``/``-prefix of it that names an entry)."""
+        parts = re.sub(r"\[.*$", "", row_id).split("/")
+        for n in range(len(parts), 0, -1):
+            entry = self.entries.get("/".join(parts[:n]))
+            if entry is not None:
+                return str(entry.get("differs_note", ""))
+        return ""
 
     def add(self, rec):
         """Add one row made by :func:`row` or :meth:`cell_row`."""
         self.rows.append(rec)
 
     def table(self):
-        """All rows as a DataFrame (:data:`COLUMNS`)."""
-        return table(self.rows)
+        """All rows as a DataFrame (:data:`COLUMNS`), each finished (:func:`finish_row`).
+
+        Truncation is a reading of how a whole printed item was cut to its digits: it
+        stands for a row only if every compared entry of the item printed with as many
+        digits is consistent with truncation of ours.
+        """
+        rows = [dict(r) for r in self.rows]
+        refuted = _truncation_refuted(rows)
+        for r in rows:
+            key = (item_of(r["id"]), r["tolerance"])
+            if r["reading"] == TRUNCATED and key in refuted:
+                r.update(reading="", reading_value=np.nan)
+                r["_refuted"] = refuted[key]
+        return table(finish_row(r, self.cause(r["id"])) for r in rows)
 
     def compare_vector(self, id, location, quantity, printed, ours, alternatives=()):
         """Compare a printed vector entry by entry (``alternatives`` as in
@@ -173,8 +318,8 @@ class Ledger:
         A ``factor_reading`` of the entry (a factor the extraction lost) is tried second:
         an entry that matches only under it is an ``erratum`` with that evidence.
         ``alternatives`` are ``(label, matrix)`` pairs computed another way (e.g. from the
-        printed, rounded gains). They never change a verdict; where ours is not reproduced
-        but an alternative is, the row's note says so — evidence for why it differs.
+        printed, rounded gains). They never change a verdict; where ours differs but an
+        alternative reproduces the print, the row's ``reading`` names it (see :func:`row`).
         """
         id, location, printed = entry["id"], entry["location"], entry["printed"]
         factor = parse_factor(entry.get("factor", "1"), self.printed_file, f"{id}.factor")
@@ -188,24 +333,19 @@ class Ledger:
                 rid = f"{id}[{j + 1}]" if index_1d else f"{id}[{i + 1},{j + 1}]"
                 note = " | ".join(errata.get((i, j), [])) or None
                 r = row(rid, location, quantity, printed[i][j], float(ours[i, j]),
-                        factor=factor, erratum=note)
+                        factor=factor, erratum=note,
+                        readings=[(label, other[i, j]) for label, other in alternatives])
                 if r["verdict"] != "reproduced" and reading:
                     r = _under_reading(r, reading, printed[i][j], float(ours[i, j]))
-                if r["verdict"] != "reproduced":
-                    for label, other in alternatives:
-                        if row(rid, location, quantity, printed[i][j], float(other[i, j]),
-                               factor=factor)["verdict"] == "reproduced":
-                            r["note"] = "; ".join(filter(None, [r["note"], f"reproduced {label}"
-                                                                f" ({other[i, j]:.6g})"]))
                 self.rows.append(r)
 
-    def cell_row(self, entry, ours, note=""):
-        """A comparison row for one printed table cell (``printed``, optional ``factor``);
-        returned, not added (see :meth:`add`)."""
+    def cell_row(self, entry, ours, note="", readings=()):
+        """A comparison row for one printed table cell (``printed``, optional ``factor``;
+        ``readings`` as in :func:`row`); returned, not added (see :meth:`add`)."""
         factor = parse_factor(entry.get("factor", "1"), self.printed_file,
                               f"{entry['id']}.factor")
         return row(entry["id"], entry["location"], entry["quantity"], entry["printed"], ours,
-                   factor=factor, note=note)
+                   factor=factor, note=note, readings=readings)
 
     def not_printed(self, id, location, quantity, ours):
         """Our value of a cell the text lost."""
