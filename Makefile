@@ -12,7 +12,10 @@ CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
 EXAMPLE := reports/studies/two_points/report.html
 
-all: $(CHAPTERS) reports/index.html $(EXAMPLE) physics
+# One process: imports once, runs every out-of-date stage (chapters, the example study,
+# physics; inputs as in the rules below) two at a time, then the index.
+all: $(STAMP) $(PEERS)
+	$(PY) -m pipeline all
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)

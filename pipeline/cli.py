@@ -6,6 +6,7 @@
     python -m pipeline sweep FILE.toml [--out DIR] [--scheduler ADDRESS] [--workers N]
     python -m pipeline chapter6 [--model FILE] [--out DIR]
     python -m pipeline index                             # reports/index.html
+    python -m pipeline all [--force]                     # every out-of-date stage (make all)
 
 Everything process-wide lives here: argument parsing, the one-line error hook, warnings
 kept off the terminal, and the SIGINT/SIGTERM handlers. A bad input gives one line naming
@@ -63,6 +64,11 @@ def _parser():
                                              "designs through a fault (reports/physics)")
     physics.add_argument("--out", help="output folder (default reports/physics)")
     sub.add_parser("index", help="the whole-replication index (after the chapters)")
+    everything = sub.add_parser("all", help="every out-of-date chapter, the example study "
+                                            "and the physics study, two at a time, then "
+                                            "the index (what `make all` runs)")
+    everything.add_argument("--force", action="store_true",
+                            help="run every stage, up to date or not")
     return parser
 
 
@@ -95,6 +101,8 @@ def _run(args):
         return 0
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "all":
+        return _all(args)
     from . import chapter
     if args.command == "index":
         runpy.run_path(str(ROOT / "chapters" / "index.py"), run_name="__main__")
@@ -104,6 +112,23 @@ def _run(args):
         out=Path(args.out) if args.out else None)
     runpy.run_path(str(ROOT / "chapters" / f"{args.command}.py"), run_name="__main__")
     return 0
+
+
+def _all(args):
+    from . import stages
+    stages.warm_imports()
+    todo = stages.out_of_date(force=args.force)
+    if not todo and not stages.INDEX.stale():
+        print("all stages up to date (python -m pipeline all --force runs them again)")
+        return 0
+    codes = stages.run_stages(lambda argv: _run(_parser().parse_args(argv)), todo)
+    if any(codes.values()):
+        failed = ", ".join(name for name, code in codes.items() if code)
+        print(f"error: stages failed: {failed} (their messages are above); index not made",
+              file=sys.stderr)
+        return 1
+    print(f"[index] reports/index.html", flush=True)
+    return _run(_parser().parse_args(["index"]))
 
 
 def _sweep(args):
