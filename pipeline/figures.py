@@ -16,6 +16,21 @@ plt.rcParams.update({"font.size": 8, "axes.grid": True, "grid.alpha": 0.3,
 PLOT_POINTS = 2000
 
 
+def fixed_margins(fig, nrows, ncols, left=0.75, right=0.15, bottom=0.42, top=0.5,
+                  hgap=0.62, wgap=0.7):
+    """Margins and gaps in inches (room for tick labels, axis labels, titles).
+
+    Used instead of ``tight_layout()``, which measures every text and leaves a layout
+    engine that lays the figure out again at each ``savefig``: fixed margins cost nothing.
+    """
+    w, h = fig.get_size_inches()
+    ax_h = (h - bottom - top - hgap * (nrows - 1)) / nrows
+    ax_w = (w - left - right - wgap * (ncols - 1)) / ncols
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        hspace=hgap / ax_h if nrows > 1 else 0.2,
+                        wspace=wgap / ax_w if ncols > 1 else 0.2)
+
+
 def _shown(t, t_show):
     """Indices of the samples drawn: those up to t_show, thinned to about PLOT_POINTS."""
     idx = np.nonzero(t <= t_show)[0]
@@ -38,7 +53,7 @@ def response_grid(panels, t, t_show, title, ncols=2):
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(title)
-    fig.tight_layout()
+    fixed_margins(fig, nrows, ncols)
     return fig
 
 
@@ -54,7 +69,7 @@ def sigma_grid(panels, t, t_show, title):
         ax.set_title(subtitle)
     axes.flat[-1].set_xlabel("time (s)")
     fig.suptitle(title)
-    fig.tight_layout()
+    fixed_margins(fig, len(panels), 1, left=0.5, hgap=0.5, top=0.5)
     return fig
 
 
@@ -97,5 +112,5 @@ def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
         ax.grid(False)
         fig.colorbar(im, ax=ax, shrink=0.85)
     fig.suptitle(title)
-    fig.tight_layout()
+    fixed_margins(fig, 1, len(panels), left=0.6, wgap=0.9, right=0.1)
     return fig
