@@ -13,6 +13,7 @@ import numpy as np
 from . import figures
 from .outputs import OutputDir
 from .parallel import in_parallel
+from .progress import say
 from .record import RECORD_STEP, Recording
 from .report import Report
 
@@ -80,9 +81,12 @@ class Artifacts:
         replaced only when everything has been written.
         """
         out = out if isinstance(out, OutputDir) else OutputDir(out)
+        say(f"writing {len(self.tables)} tables, {len(self.figures)} figures, the recording "
+            f"and the report")
         with out:
             in_parallel(figures.draw, [(builder, args, out.path(f"figures/{name}.png"))
-                                       for name, builder, args in self.figures])
+                                       for name, builder, args in self.figures],
+                        what="figures")
             for name, df in self.files.items():
                 df.to_csv(out.path(name), index=False, float_format=CSV_FLOAT)
             for name, text in self.texts.items():

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import compare, metrics
+from . import compare, metrics, progress
 from .artifacts import CSV_FLOAT, Artifacts
 from .model import DataError, load_models, read_toml, require
 from .outputs import OutputDir
@@ -70,6 +70,7 @@ class ChapterRun:
     def __init__(self, name, title, model_file, printed_file, script, options=None):
         options = options or OPTIONS
         self.name, self.script = name, script
+        progress.set_context(name)
         self.model_file = options.model or ROOT / model_file
         self.printed_file = ROOT / printed_file
         default = f"{name}-{options.model.stem}" if options.model else name

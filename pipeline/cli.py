@@ -76,6 +76,8 @@ def main(argv=None):
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
     sys.excepthook = one_line_errors
     install_termination_handlers()
+    from . import progress
+    progress.ENABLED = True
     try:
         # Numerical warnings on bad data would reach the terminal as noise: each design and
         # simulation step turns them into a one-line error naming what it was working on.

@@ -17,6 +17,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from . import outputs
+from .progress import Progress
 
 __all__ = ["in_parallel", "install_termination_handlers"]
 
@@ -25,15 +26,25 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _main_pid = None                # the process whose handlers are installed
 
 
-def in_parallel(fn, arg_tuples):
-    """``[fn(*a) for a in arg_tuples]`` on up to 4 forked processes, in order."""
+def in_parallel(fn, arg_tuples, what=None):
+    """``[fn(*a) for a in arg_tuples]`` on up to 4 forked processes, in order.
+
+    ``what`` names the work for the progress line (:mod:`pipeline.progress`), if any.
+    """
     workers = min(len(arg_tuples), os.cpu_count() or 1, 4)
+    bar = Progress(what, len(arg_tuples)) if what and arg_tuples else None
     if workers < 2:
-        return [fn(*a) for a in arg_tuples]
+        return [_counted(bar, fn(*a)) for a in arg_tuples]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
                              initializer=_worker_init,
                              initargs=(os.getpid(), _main_pid == os.getpid())) as pool:
-        return list(pool.map(fn, *zip(*arg_tuples)))
+        return [_counted(bar, r) for r in pool.map(fn, *zip(*arg_tuples))]
+
+
+def _counted(bar, result):
+    if bar is not None:
+        bar.advance()
+    return result
 
 
 def _worker_init(parent_pid, parent_handles_sigint):

@@ -387,7 +387,7 @@ def switched_responses(specs, n_states=None, about_final=None):
     """
     n_states, about_final = n_states or {}, about_final or {}
     args = [(k, v, n_states.get(k, 0), about_final.get(k, False)) for k, v in specs.items()]
-    return dict(zip(specs, in_parallel(_switched_response, args)))
+    return dict(zip(specs, in_parallel(_switched_response, args, what="switched runs")))
 
 
 # -- a whole study -----------------------------------------------------------------------
