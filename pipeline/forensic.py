@@ -88,12 +88,12 @@ from .compare import parse_factor, parse_printed
 from .errors import DataError, OutputError
 
 __all__ = ["KINDS", "MATRIX_KINDS", "MIN_SIG_DIGITS", "FACTOR_POWERS", "FINDING_COLUMNS",
-           "MATRIX_COLUMNS", "SUMMARY_COLUMNS", "THESIS_SAME_QUANTITY", "Change", "Match", "Relation",
-           "NearCopy", "PartnerDisagreement", "Truncation", "SameQuantity", "single_changes",
-           "explain_number", "sig_digits", "chance_of_fit", "truncation", "non_symmetrized",
-           "near_copy", "partner_disagreements", "load_printed", "search", "matrix_checks",
-           "fit_summary", "chapter_same_quantity", "chapter_search", "write_findings",
-           "write_chapter_findings"]
+           "MATRIX_COLUMNS", "SUMMARY_COLUMNS", "THESIS_SAME_QUANTITY", "Change", "Match",
+           "Relation", "NearCopy", "PartnerDisagreement", "Truncation", "SameQuantity",
+           "single_changes", "explain_number", "sig_digits", "chance_of_fit", "truncation",
+           "non_symmetrized", "near_copy", "partner_disagreements", "load_printed", "search",
+           "matrix_checks", "fit_summary", "chapter_same_quantity", "chapter_search",
+           "write_findings", "write_chapter_findings"]
 
 KINDS = ("transposition", "minus-lost", "minus-added", "digit-lost", "digit-doubled",
          "zero-lost", "zero-added", "point-moved", "factor-lost")
