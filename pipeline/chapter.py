@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import compare, metrics, progress
+from . import claims, compare, forensic, metrics, progress
 from .artifacts import CSV_FLOAT, Artifacts
 from .model import DataError, load_models, read_toml, require
 from .outputs import OutputDir
@@ -113,6 +113,18 @@ class ChapterRun:
         report.text("**Definitions.** " + " ".join(
             f"{k}: {v}." for k, v in metrics.DEFINITIONS.items()) + extra_definitions)
         cmp = self.ledger.table()
+        findings = forensic.search(cmp, self.ledger.entries,
+                                   forensic.chapter_same_quantity(self.name, ROOT))
+        cmp = forensic.annotate(cmp, findings)
+        self.artifacts.add_table(
+            "forensic_search", findings, "Forensic search: for every differing printed number, "
+            "the single typesetting changes and matrix checks that would explain it, and the "
+            "second printed number that confirms or contradicts each", "pipeline.forensic.search",
+            verdict_column="")
+        found = claims.evaluate(self.name, self.artifacts.tables, cmp, models=self.models)
+        self.artifacts.add_csv("claims.csv", found)
+        report.table(found, "The thesis's claims about its results, tested on this chapter's "
+                     "tables (data/thesis/claims.toml, pipeline.claims)", verdict_column="")
         score = compare.scoreboard(cmp)
         report.blocks.insert(0, ("t", score, "Scoreboard: printed numbers by verdict",
                                  "verdict"))

@@ -87,7 +87,7 @@ import pandas as pd
 from .compare import parse_factor, parse_printed
 from .errors import DataError, OutputError
 
-__all__ = ["KINDS", "MATRIX_KINDS", "MIN_SIG_DIGITS", "FACTOR_POWERS", "FINDING_COLUMNS",
+__all__ = ["annotate", "KINDS", "MATRIX_KINDS", "MIN_SIG_DIGITS", "FACTOR_POWERS", "FINDING_COLUMNS",
            "MATRIX_COLUMNS", "SUMMARY_COLUMNS", "THESIS_SAME_QUANTITY", "Change", "Match",
            "Relation", "NearCopy", "PartnerDisagreement", "Truncation", "SameQuantity",
            "single_changes", "explain_number", "sig_digits", "chance_of_fit", "truncation",
@@ -1270,3 +1270,65 @@ def write_chapter_findings(out_dir, root, chapters=("chapter4", "chapter5", "cha
     write_findings(fit_summary(found).rename_axis("chapter").reset_index(),
                    out_dir / "summary.csv")
     return found, mats
+
+
+def annotate(comparison, findings):
+    """The comparison table with the search's findings applied to its rows.
+
+    * a finding whose ``suggested_verdict`` is ``erratum`` (a second printed number
+      confirms it) makes the row an ``erratum`` with that evidence;
+    * a ``near-copy`` explains a row when the print fits the neighbour's value better than
+      ours (the print is the copy): the cause is stated, the verdict stays ``differs``;
+    * any other single-change fit is added to an unexplained row's note as a lone (or
+      contradicted) candidate — it explains nothing.
+
+    Parameters
+    ----------
+    comparison : DataFrame
+        A chapter's comparison table (:data:`pipeline.compare.COLUMNS`).
+    findings : DataFrame
+        :func:`search` on that table.
+
+    Returns
+    -------
+    DataFrame
+        A copy; rows without findings unchanged.
+    """
+    out = comparison.copy()
+    pos = {rid: k for k, rid in enumerate(out["id"])}
+    ours = dict(zip(out["id"], out["reproduced"]))
+    for rid, lines in findings.groupby("id", sort=False):
+        k = pos.get(rid)
+        if k is None or out.at[k, "verdict"] != "differs":
+            continue
+        confirmed = lines[lines["suggested_verdict"] == "erratum"]
+        if len(confirmed):
+            out.at[k, "verdict"], out.at[k, "explained"] = "erratum", "yes"
+            out.at[k, "note"] = f"forensic: {confirmed.iloc[0]['evidence']}"
+            continue
+        if out.at[k, "explained"] == "yes":
+            continue
+        copy = _copy_explains(lines, rid, out.at[k, "thesis"], ours)
+        if copy is not None:
+            out.at[k, "explained"] = "yes"
+            out.at[k, "note"] = f"forensic: {copy}"
+            continue
+        fits = lines[lines["kind"].isin(KINDS)]
+        if len(fits):
+            f = fits.iloc[0]
+            status = (f"contradicted by {f['contradicted_by']}" if f["contradicted_by"]
+                      else "no second print confirms it")
+            out.at[k, "note"] += (f"; forensic: one single change fits — {f['description']} "
+                                  f"('{f['changed_print']}'), {status}; a change this far "
+                                  f"off fits by chance {f['chance']:.0%} of the time")
+    return out
+
+
+def _copy_explains(lines, rid, printed_value, ours):
+    """The near-copy evidence if the print is the neighbour's number, not this one's."""
+    for line in lines[lines["kind"] == "near-copy"].itertuples():
+        neighbour = line.description.rsplit(" ", 1)[-1]
+        theirs = ours.get(neighbour + rid[rid.index("["):])
+        if theirs is not None and abs(theirs - printed_value) < abs(ours[rid] - printed_value):
+            return line.evidence
+    return None
