@@ -50,11 +50,14 @@ golden: $(CHAPTERS)
 		cp reports/$$c/comparison.csv reports/$$c/tables/*.csv tests/golden/$$c/; done
 
 # Each chapter as an executed notebook (jupytext), for people who work in Jupyter.
-notebooks: reports/index.html
+# Their outputs go to notebooks/reports/ (PIPELINE_REPORTS), never into reports/.
+notebooks: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[notebooks]'
 	mkdir -p notebooks
 	for c in $(CHAPTERS); do cp chapters/$$c.py notebooks/ && \
-		$(VENV)/bin/jupytext --to ipynb --execute notebooks/$$c.py && rm notebooks/$$c.py; done
+		PIPELINE_REPORTS=$(CURDIR)/notebooks/reports $(VENV)/bin/jupytext --to ipynb --execute \
+		notebooks/$$c.py && rm notebooks/$$c.py; done
+	$(PY) tests/notebook_check.py $(CHAPTERS:%=notebooks/%.ipynb)
 
 # Open the reports in headless Chromium (Debian's `chromium`): screenshot, images, tables.
 browser-check: reports/index.html $(EXAMPLE) reports/physics/report.html

@@ -6,6 +6,7 @@ every table and figure names the script and the function that made it in the sam
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,16 @@ from .record import RECORD_STEP, Recording
 from .report import Report
 
 CSV_FLOAT = "%.10g"
+
+
+def in_notebook():
+    """Whether this runs in a Jupyter kernel (tables and figures are then shown inline)."""
+    return "ipykernel" in sys.modules
+
+
+def _show(obj, caption):
+    from IPython.display import Markdown, display
+    display(Markdown(f"**{caption}**"), obj)
 
 
 class Artifacts:
@@ -47,6 +58,8 @@ class Artifacts:
     def add_table(self, name, df, caption, made_by, verdict_column="verdict"):
         """Keep a table for ``tables/<name>.csv`` and show it in the report."""
         self.tables[name] = df
+        if in_notebook():
+            _show(df, f"{caption} ({name}.csv)")
         self.report.table(df, f"{caption} — `tables/{name}.csv`, made by {self.script} "
                               f"({made_by})", verdict_column=verdict_column)
 
@@ -64,6 +77,13 @@ class Artifacts:
         Figures are drawn at :meth:`write`, on every core.
         """
         self.figures.append((name, builder, args))
+        if in_notebook():          # drawn here too, so the cell shows it
+            import io
+
+            from IPython.display import Image
+            buf = io.BytesIO()
+            figures.save(builder(*args), buf)
+            _show(Image(data=buf.getvalue(), format="png"), caption)
         self.report.figure(Path("figures") / f"{name}.png",
                            f"{caption} (made by {self.script}, {made_by})")
 

@@ -8,6 +8,7 @@ go through the study layer (``pipeline.study``), the numerics live in ``design``
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,7 +75,9 @@ class ChapterRun:
         self.model_file = options.model or ROOT / model_file
         self.printed_file = ROOT / printed_file
         default = f"{name}-{options.model.stem}" if options.model else name
-        self.out = OutputDir(options.out or ROOT / "reports" / default)
+        # `make notebooks` points this at notebooks/ so a notebook writes nothing elsewhere
+        reports = Path(os.environ.get("PIPELINE_REPORTS", ROOT / "reports"))
+        self.out = OutputDir(options.out or reports / default)
         self.models = load_models(self.model_file)
         self.printed = read_toml(self.printed_file)
         self.ledger = compare.Ledger(self.printed_file, self.printed)
