@@ -105,6 +105,8 @@ def _run(args):
         return _sweep(args)
     if args.command == "all":
         return _all(args)
+    if args.command in CHAPTERS:
+        _check_chapter_inputs(args)
     from . import chapter
     if args.command == "index":
         runpy.run_path(str(ROOT / "chapters" / "index.py"), run_name="__main__")
@@ -114,6 +116,16 @@ def _run(args):
         out=Path(args.out) if args.out else None)
     runpy.run_path(str(ROOT / "chapters" / f"{args.command}.py"), run_name="__main__")
     return 0
+
+
+def _check_chapter_inputs(args):
+    """Bad input fails here, in a fraction of a second, before the chapter's imports."""
+    from .model import load_models
+    from .outputs import check_target
+    if args.out:
+        check_target(Path(args.out).resolve())
+    if getattr(args, "model", None):
+        load_models(Path(args.model))
 
 
 def _all(args):
