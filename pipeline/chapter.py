@@ -8,15 +8,13 @@ go through the study layer (``pipeline.study``), the numerics live in ``design``
 """
 from __future__ import annotations
 
-import importlib
-import importlib.util
-import sys
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-from . import compare, metrics
+from . import claims, compare, forensic, metrics, progress
 from .artifacts import CSV_FLOAT, Artifacts
 from .model import DataError, load_models, read_toml, require
 from .outputs import OutputDir
@@ -24,8 +22,13 @@ from .report import Report, scoreboard, scoreboard_sentence, side_by_side
 from .study import switching_events
 
 ROOT = Path(__file__).resolve().parents[1]
-__all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts",
-           "evaluate_claims"]
+GRID_LEGEND = ("Every printed gain, matrix and table in the thesis's layout. Each cell: "
+               "**printed | ours** (ours at the printed scale, two digits finer). Green: "
+               "reproduced; amber: erratum (the print contradicts itself); red: differs; grey: "
+               "not compared. **†**: a named reading reproduces the print; **‡**: the note "
+               "states the cause (both listed under the grid). Hover over a cell for |diff|, "
+               "tolerance and note.")
+__all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts"]
 
 
 @dataclass(frozen=True)
@@ -75,13 +78,16 @@ class ChapterRun:
     def __init__(self, name, title, model_file, printed_file, script, options=None):
         options = options or OPTIONS
         self.name, self.script = name, script
+        progress.set_context(name)
         self.model_file = options.model or ROOT / model_file
         self.printed_file = ROOT / printed_file
         default = f"{name}-{options.model.stem}" if options.model else name
-        self.out = OutputDir(options.out or ROOT / "reports" / default)
+        # `make notebooks` points this at notebooks/ so a notebook writes nothing elsewhere
+        reports = Path(os.environ.get("PIPELINE_REPORTS", ROOT / "reports"))
+        self.out = OutputDir(options.out or reports / default)
         self.models = load_models(self.model_file)
         self.printed = read_toml(self.printed_file)
-        self.ledger = compare.Ledger(self.printed_file)
+        self.ledger = compare.Ledger(self.printed_file, self.printed)
         self.artifacts = Artifacts(title, script, name)
         self.report = self.artifacts.report
         self.artifacts.report.text(f"**Models:** `{self._shown(self.model_file)}`; printed "
@@ -115,42 +121,26 @@ class ChapterRun:
         """Write comparison, claims, tables, figures, recording and report; replace the old
         outputs.
 
-        The report opens with the findings (the chapter's claims tested, when
-        ``pipeline.claims`` exists), then the scoreboard, then every printed item beside
+        The report opens with the findings (the chapter's claims tested by
+        ``pipeline.claims``), then the scoreboard, then every printed item beside
         ours in its printed shape, then the script's sections (from its Markdown cells),
         then the comparison's details.
         """
         report = self.artifacts.report
         report.home = "../index.html"
-        cmp = self.ledger.table()
-        claims = evaluate_claims(self.name, self.artifacts.tables, cmp)
         report.sections_from_script(ROOT / self.script, preamble="What was run")
-        score = scoreboard(cmp)
-
-        front = Report(report.title)
-        front.section("Findings")
-        if claims is None:
-            front.text("*The chapter's claims are not evaluated here: this checkout has no "
-                       "`pipeline.claims`.* What the printed numbers show is in the scoreboard "
-                       "below.")
-        else:
-            front.text(f"What the thesis claims in this chapter, each tested on our numbers "
-                       f"({len(claims)} claims; [claims.csv](claims.csv)).")
-            front.claims(claims)
-        front.section("Scoreboard")
-        front.text(scoreboard_sentence(cmp) + f" Every row: [comparison.csv](comparison.csv).")
-        front.table(score, "Printed numbers by verdict", "verdict")
-        front.section("Printed against ours")
-        front.grids(side_by_side(self.printed, cmp),
-                    "Every printed gain, matrix and table in the thesis's layout. Each cell: "
-                    "**printed | ours** (ours at the printed scale, two digits finer). Green: "
-                    "reproduced; amber: erratum (the print contradicts itself); red: differs; "
-                    "grey: not compared. **†**: a reading reproduces the print (listed under "
-                    "the grid). Hover over a cell for |diff|, tolerance and note.")
-        report.blocks[:0] = front.blocks
+        cmp = self.ledger.table()
+        findings = forensic.search(cmp, self.ledger.entries,
+                                   forensic.chapter_same_quantity(self.name, ROOT))
+        cmp = forensic.annotate(cmp, findings)
 
         report.section("The comparison in detail")
         report.text(compare.__doc__.split("\n\n", 1)[1])
+        self.artifacts.add_table(
+            "forensic_search", findings, "Forensic search: for every differing printed number, "
+            "the single typesetting changes and matrix checks that would explain it, and the "
+            "second printed number that confirms or contradicts each", "pipeline.forensic.search",
+            verdict_column="")
         report.text("**Definitions.** " + " ".join(
             f"{k}: {v}." for k, v in metrics.DEFINITIONS.items()) + extra_definitions)
         report.table(compare.summary(cmp), "Per printed item (gain vector, matrix, table): "
@@ -158,23 +148,31 @@ class ChapterRun:
         report.table(cmp[~cmp.verdict.isin(["reproduced", "not-printed"])],
                      f"Every printed number that is not reproduced, with its evidence (all "
                      f"rows: `comparison.csv`, made by {self.script})")
+        found = claims.evaluate(self.name, self.artifacts.tables, cmp, models=self.models)
+
+        # What a reader needs first goes first: findings, scoreboard, print against ours.
+        front = Report(report.title)
+        front.section("Findings")
+        front.text(f"What the thesis claims about its results in this chapter, each tested "
+                   f"on our tables ({len(found)} claims, from `data/thesis/claims.toml`, tested "
+                   f"by `pipeline.claims`; [claims.csv](claims.csv)).")
+        front.claims(found)
+        front.section("Scoreboard")
+        front.text(scoreboard_sentence(cmp) + " Every row: [comparison.csv](comparison.csv).")
+        front.table(scoreboard(cmp), "Printed numbers by verdict; a differing number is "
+                    "explained when a named reading reproduces the print or its note states "
+                    "the cause", "verdict")
+        front.section("Printed against ours")
+        front.grids(side_by_side(self.printed, cmp), GRID_LEGEND)
+        report.blocks[:0] = front.blocks
         self.artifacts.add_csv("comparison.csv", cmp)
-        if claims is not None:
-            self.artifacts.add_csv("claims.csv", claims)
+        self.artifacts.add_csv("claims.csv", found)
         self.artifacts.write(self.out, self.name)
-        counts = ", ".join(f"{r.verdict} {r.count}" for r in score.itertuples())
+        counts = ", ".join(f"{r.verdict} {r.count}"
+                           for r in compare.scoreboard(cmp).itertuples())
         print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}); "
               f"outputs in {self.out.target}")
         return cmp
-
-
-def evaluate_claims(name, tables, comparison):
-    """The chapter's claims tested by ``pipeline.claims.evaluate``, or None where this
-    checkout has no such module."""
-    module = f"{__package__}.claims"
-    if module not in sys.modules and importlib.util.find_spec(module) is None:
-        return None
-    return importlib.import_module(module).evaluate(name, tables, comparison)
 
 
 def experiment_name(key):

@@ -27,6 +27,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pandas as pd
+
 from . import compare
 
 __all__ = ["Report", "Grid", "Cell", "side_by_side", "scoreboard", "scoreboard_sentence",
@@ -388,6 +390,16 @@ def _explained(r):
     return bool(v) and not (isinstance(v, float) and math.isnan(v))
 
 
+def _mark(r):
+    """``†`` a named reading reproduces this differing print, ``‡`` its note states the
+    cause, ``""`` otherwise."""
+    if not r:
+        return ""
+    if _reading(r):
+        return "†"
+    return "‡" if r.get("verdict") == "differs" and _explained(r) else ""
+
+
 def _reading(r):
     """``(name, value)`` of the reading under which the print reproduces, or None."""
     if not r or _blank(r.get("reading")):
@@ -430,9 +442,10 @@ def _cell_notes(grid):
         texts = []
         reading = _reading(r)
         if reading:
-            texts.append(f"† reproduced under the reading “{reading[0]}”")
+            value = f" ({fmt(reading[1])})" if not _blank(reading[1]) else ""
+            texts.append(f"† reproduced under the reading “{reading[0]}”{value}")
         if not _blank(r.get("note")):
-            texts.append(str(r["note"]))
+            texts.append(("‡ " if _mark(r) == "‡" else "") + str(r["note"]))
         for t in texts:
             notes.setdefault(t, []).append(where)
     compared = sum(1 for c in grid.cells.values() if c.row)
@@ -455,7 +468,7 @@ def _grid_html(grid):
                 cells.append('<td class="not-compared"></td>')
                 continue
             verdict = cell.row["verdict"] if cell.row else "not-compared"
-            mark = "".join(m for m, on in (("†", _reading(cell.row)),) if on)
+            mark = _mark(cell.row)
             per_cell = f" ×{cell.factor}" if cell.factor and cell.factor != grid.factor else ""
             cells.append(
                 f'<td class="{verdict}" title="{html.escape(_cell_title(cell), quote=True)}">'
@@ -491,7 +504,7 @@ def _grid_markdown(grid):
                 cells.append("")
                 continue
             verdict = cell.row["verdict"] if cell.row else "not-compared"
-            mark = VERDICT_MARKS.get(verdict, "") + ("†" if _reading(cell.row) else "")
+            mark = VERDICT_MARKS.get(verdict, "") + _mark(cell.row)
             per_cell = f" ×{cell.factor}" if cell.factor and cell.factor != grid.factor else ""
             cells.append(f"`{cell.printed}{per_cell}` / {_ours_text(cell)} {mark}".strip())
         lines.append(f"| {ri} | " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
@@ -501,28 +514,54 @@ def _grid_markdown(grid):
 
 # --- The scoreboard -------------------------------------------------------------------------
 
-def _explained_rows(df):
-    if "explained" not in df.columns:
+def _yes(column):
+    """A yes/no column (``explained``: "yes", "no", "" or booleans) as booleans."""
+    if column.dtype == bool:
+        return column
+    return column.fillna("").astype(str).str.strip().str.lower().isin(["yes", "true", "1"])
+
+
+_WHICH = {"reproduced": "within half a unit of the last printed digit",
+          "differs": "outside the tolerance",
+          "erratum": "the print contradicts itself",
+          "not-printed": "lost in the text: ours only",
+          "not-reproducible": "cannot be computed from what is printed"}
+_DIFFERS = (("a named reading reproduces the print", "reading"),
+            ("the note states the cause", "cause"), ("unexplained", "unexplained"))
+
+
+def _differs_classes(cmp):
+    """``{"reading": n, "cause": n, "unexplained": n}`` of the differing rows, or None when
+    the comparison has no ``reading``/``explained`` columns."""
+    if not {"reading", "explained"} <= set(cmp.columns):
         return None
-    col = df["explained"]
-    if col.dtype == object:
-        return col.astype(str).str.strip().str.lower().isin(["true", "yes", "1"])
-    return col.fillna(False).astype(bool)
+    d = cmp[cmp["verdict"].eq("differs")]
+    reading = d["reading"].fillna("").astype(str).str.strip().ne("")
+    explained = _yes(d["explained"]) | reading
+    return {"reading": int(reading.sum()), "cause": int((explained & ~reading).sum()),
+            "unexplained": int((~explained).sum())}
 
 
 def scoreboard(cmp):
-    """Counts per verdict, with the share of the compared numbers and, when the comparison
-    says which rows a reading explains, how many of each verdict are explained."""
-    score = compare.scoreboard(cmp)
-    compared = cmp["verdict"].isin(["reproduced", "differs", "erratum"]).sum()
-    score["share of compared"] = [f"{100 * n / compared:.0f} %" if compared and v in
-                                  ("reproduced", "differs", "erratum") else ""
-                                  for v, n in zip(score["verdict"], score["count"])]
-    explained = _explained_rows(cmp)
-    if explained is not None:
-        score["explained"] = [int((explained & cmp["verdict"].eq(v)).sum())
-                              for v in score["verdict"]]
-    return score
+    """Counts per verdict, the differing ones split by how they are explained (when the
+    comparison says), with the share of the numbers actually compared."""
+    counts = cmp["verdict"].value_counts()
+    compared = int(cmp["verdict"].isin(compare.COMPARED).sum())
+    split = _differs_classes(cmp)
+
+    def share(v, n):
+        return f"{100 * n / compared:.1f} %" if compared and v in compare.COMPARED else ""
+
+    rows = []
+    for v in compare.VERDICTS:
+        if v == "differs" and split is not None:
+            rows += [{"verdict": v, "which": what, "count": split[key],
+                      "share of compared": share(v, split[key])} for what, key in _DIFFERS]
+        else:
+            n = int(counts.get(v, 0))
+            rows.append({"verdict": v, "which": _WHICH[v], "count": n,
+                         "share of compared": share(v, n)})
+    return pd.DataFrame(rows)
 
 
 def scoreboard_sentence(cmp):
@@ -531,15 +570,16 @@ def scoreboard_sentence(cmp):
     n = {v: int(c.get(v, 0)) for v in compare.VERDICTS}
     compared = n["reproduced"] + n["differs"] + n["erratum"]
     share = f" ({100 * n['reproduced'] / compared:.0f} %)" if compared else ""
-    text = (f"**{len(cmp)} printed numbers; {compared} could be compared: {n['reproduced']} "
+    text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
             f"reproduced{share}, {n['erratum']} {'erratum' if n['erratum'] == 1 else 'errata'}"
             f" (the print contradicts itself), {n['differs']} "
             f"{'differs' if n['differs'] == 1 else 'differ'}.**")
-    explained = _explained_rows(cmp)
-    if explained is not None:
-        missed = ~cmp["verdict"].isin(["reproduced", "not-printed"])
-        text += (f" Of the {int(missed.sum())} not reproduced, {int((explained & missed).sum())}"
-                 f" are explained by a reading of the print.")
+    split = _differs_classes(cmp)
+    if split is not None and n["differs"]:
+        ok = compared - split["unexplained"]
+        text += (f" Of the differing, {split['reading']} reproduce under a named reading and "
+                 f"{split['cause']} have a stated cause: **{ok} of {compared} compared numbers "
+                 f"({100 * ok / compared:.0f} %) are reproduced or explained**.")
     text += (f" {n['not-printed']} cells are lost in the text (ours only)"
              + (f"; {n['not-reproducible']} cannot be computed from what is printed."
                 if n["not-reproducible"] else "."))

@@ -2,19 +2,17 @@
 long tables folded, every printed item beside ours in its printed shape, claims first, and an
 index whose every link resolves."""
 import html
-import importlib.util
 import re
 import runpy
 import subprocess
 import sys
 import tomllib
-import types
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from pipeline.chapter import ROOT, evaluate_claims
+from pipeline.chapter import ROOT
 from pipeline.report import (LONG_TABLE, Report, inline_html, markdown_html, scoreboard,
                              scoreboard_sentence, side_by_side, slug)
 
@@ -190,23 +188,37 @@ def test_grids_keep_the_printed_shape_and_factor():
     assert t48.rows == ["K1", "Switch K1 / K2"] and t48.cols == ["Mp", "Ts (s)", "J"]
 
 
-def test_a_reading_is_marked_and_listed_and_explained_counts():
-    printed, cmp = printed_and_comparison("chapter6")
-    cmp = cmp.copy()
-    target = cmp.index[cmp["verdict"].eq("differs") & cmp["id"].str.contains(r"\[")][0]
-    cmp["reading"] = ""
-    cmp["reading_value"] = float("nan")
-    cmp["explained"] = False
-    cmp.loc[target, ["reading", "reading_value", "explained"]] = ["truncated", 0.0121, True]
+def test_readings_and_causes_are_marked_listed_and_counted():
+    printed, cmp = printed_and_comparison("chapter7")
+    differs = cmp[cmp["verdict"].eq("differs") & cmp["id"].str.contains(r"\[")]
+    with_reading = differs[differs["reading"].fillna("").ne("")]
+    assert len(with_reading)                # the golden chapter 7 has readings to show
     report = Report("t")
     report.grids(side_by_side(printed, cmp))
     page = page_of(report)
-    cell = re.search(r'<td class="differs" title="([^"]*reading[^"]*)">.*?</td>', page).group(0)
-    assert "<span class=mark>†</span>" in cell and "truncated" in cell
-    assert "reproduced under the reading “truncated”" in page
+    marked = re.findall(r'<td class="differs" title="[^"]*">.*?</td>', page)
+    daggers = [c for c in marked if "<span class=mark>†</span>" in c]
+    assert len(daggers) == len(with_reading)
+    for r in with_reading.itertuples():
+        assert f"† reproduced under the reading “{html.escape(r.reading, quote=False)}”" in page
+    score = scoreboard(cmp)
+    rows = score[score["verdict"].eq("differs")].set_index("which")["count"]
+    assert rows.sum() == len(cmp[cmp["verdict"].eq("differs")])
+    assert rows["a named reading reproduces the print"] == \
+        cmp[cmp["verdict"].eq("differs")]["reading"].fillna("").ne("").sum()
+    assert rows["unexplained"] == cmp["explained"].eq("no").sum()
+    sentence = scoreboard_sentence(cmp)
+    compared = cmp["verdict"].isin(["reproduced", "differs", "erratum"]).sum()
+    ok = compared - rows["unexplained"]
+    assert f"{ok} of {compared} compared numbers" in sentence
+
+
+def test_scoreboard_without_reading_columns_counts_verdicts():
+    cmp = pd.DataFrame({"id": ["a", "b", "c"], "verdict": ["reproduced", "differs", "not-printed"]})
     score = scoreboard(cmp).set_index("verdict")
-    assert score.loc["differs", "explained"] == 1 and score["explained"].sum() == 1
-    assert "1 are explained by a reading" in scoreboard_sentence(cmp)
+    assert score.loc["differs", "count"] == 1 and score.loc["reproduced", "share of compared"] \
+        == "50.0 %" and score.loc["not-printed", "share of compared"] == ""
+    assert "explained" not in scoreboard_sentence(cmp)
 
 
 # --- Claims -------------------------------------------------------------------------------
@@ -229,18 +241,6 @@ def test_claims_render_with_verdicts_and_evidence_links(tmp_path):
     assert '<a href="tables/gains.csv">tables/gains.csv</a>' in page
     assert 'href="tables/absent.csv"' not in page and "<em>missing</em>" in page
     assert "a &lt; b &amp; c" in page and "<em>J</em>" in page
-
-
-def test_claims_come_from_pipeline_claims_when_it_exists(monkeypatch):
-    calls = []
-    fake = types.ModuleType("pipeline.claims")
-    fake.evaluate = lambda *args: calls.append(args) or CLAIMS
-    monkeypatch.setitem(sys.modules, "pipeline.claims", fake)
-    cmp = pd.DataFrame({"id": [], "verdict": []})
-    assert evaluate_claims("chapter6", {}, cmp) is CLAIMS and calls[0][0] == "chapter6"
-    monkeypatch.delitem(sys.modules, "pipeline.claims")
-    monkeypatch.setattr("importlib.util.find_spec", lambda name: None)
-    assert evaluate_claims("chapter6", {}, cmp) is None
 
 
 # --- The index ----------------------------------------------------------------------------
@@ -300,19 +300,16 @@ def test_chapter_report_opens_with_findings_and_links_resolve(built_reports, cha
             assert (folder / html.unescape(link.split("#")[0])).is_file(), link
     body = page.split("<body>")[1]
     assert "``" not in body and not re.search(r"\*\*\w", body)
-    has_claims = importlib.util.find_spec("pipeline.claims") is not None
-    assert (folder / "claims.csv").exists() == has_claims
-    assert ("<table class='claims'>" in page) == has_claims
+    claims = pd.read_csv(folder / "claims.csv")
+    assert len(claims) and page.index("<table class='claims'>") < page.index('id="scoreboard"')
+    assert page.count("<tr class=") >= len(claims)
 
 
 def test_index_claims_csv_concatenates_the_chapters(built_reports):
-    per_chapter = [pd.read_csv(p) for ch in CHAPTERS
-                   if (p := built_reports / ch / "claims.csv").exists()]
-    combined = built_reports / "claims.csv"
-    if not per_chapter:
-        assert not combined.exists()
-        return
-    assert len(pd.read_csv(combined)) == sum(len(c) for c in per_chapter)
+    per_chapter = [pd.read_csv(built_reports / ch / "claims.csv") for ch in CHAPTERS]
+    combined = pd.read_csv(built_reports / "claims.csv")
+    assert len(combined) == sum(len(c) for c in per_chapter) > 0
+    assert list(combined["id"]) == [i for c in per_chapter for i in c["id"]]
 
 
 def test_write_claims_concatenates(tmp_path):
