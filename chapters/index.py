@@ -29,7 +29,9 @@ from pipeline.report import Report, scoreboard_sentence
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = ["chapter4", "chapter5", "chapter6", "chapter7"]
-MAX_CLAIMS = 6            # per chapter on the index (all of them: the chapter report)
+MAX_CLAIMS = 3            # per chapter on the index (all of them: the chapter report)
+# The index shows the claims that fail first: they are what a reader needs to know.
+VERDICT_ORDER = {"does not hold": 0, "holds partly": 1, "holds": 2, "not testable": 3}
 # Which printed numbers belong to which study (id patterns of comparison.csv).
 STUDIES = [
     ("chapter4", "§4.2 PSS: LQR K1 vs place K2, Alg. I and II", r"(4\.2/|T4\.1/)"),
@@ -76,22 +78,25 @@ def main_findings(report, reports, comparisons, claims, studies):
     report.section("Main findings")
     for ch in CHAPTERS:
         report.heading(f"[{chapter_title(reports, ch)}]({ch}/report.html)", 3)
-        report.text(scoreboard_sentence(comparisons[ch]) +
-                    f" [Printed against ours]({ch}/report.html#printed-against-ours) · "
-                    f"[comparison.csv]({ch}/comparison.csv)")
-        if ch in claims:
-            shown = claims[ch].head(MAX_CLAIMS)
-            report.claims(shown, link_prefix=f"{ch}/", brief=True)
-            if len(claims[ch]) > len(shown):
-                report.text(f"… and {len(claims[ch]) - len(shown)} more: "
-                            f"[all claims]({ch}/report.html#findings), "
-                            f"[claims.csv]({ch}/claims.csv).")
-        else:
+        numbers = (f"{scoreboard_sentence(comparisons[ch], brief=True)} "
+                   f"([printed against ours]({ch}/report.html#printed-against-ours), "
+                   f"[comparison.csv]({ch}/comparison.csv))")
+        if ch not in claims:          # a chapter run without claims: the studies' verdicts
             rows = studies[studies["chapter"] == ch]
-            report.text("\n".join(
+            report.text(numbers + "\n\n" + "\n".join(
                 f"- {r['study']}: **{r['replication']}** ({r['reproduced']} reproduced, "
                 f"{r['erratum']} errata, {r['differs']} differ; {r['not-printed']} lost)"
                 for r in rows.to_dict("records")))
+            continue
+        c = claims[ch]
+        tally = c["verdict"].value_counts()
+        report.text(numbers + "\n\nThe thesis's claims: **" + ", ".join(
+            f"{v} {tally[v]}" for v in VERDICT_ORDER if v in tally) + f"** of {len(c)} "
+            f"(below, the {min(MAX_CLAIMS, len(c))} that fail most; all: "
+            f"[findings]({ch}/report.html#findings), [claims.csv]({ch}/claims.csv)).")
+        order = c["verdict"].map(VERDICT_ORDER).fillna(len(VERDICT_ORDER))
+        shown = c.iloc[order.argsort(kind="stable")].head(MAX_CLAIMS)
+        report.claims(shown, link_prefix=f"{ch}/", brief=True)
 
 
 def beyond_the_thesis(report, reports):
@@ -124,10 +129,9 @@ def build(reports):
     claims = read_claims(reports)
     studies = summary.study_table(comparisons, STUDIES)
     report = Report("Replication of 'Optimal Switching Strategy for Power System with FACTS "
-                    "Based Controllers'")
-    report.text("Every number the thesis prints, compared with what this pipeline computes "
-                "from the thesis's own models, and the thesis's claims tested on our numbers. "
-                "Each chapter below links to its report; made by `chapters/index.py`.")
+                    "Based Controllers'", toc_levels=(2,))
+    report.text("Every number the thesis prints, compared with what we compute from its own "
+                "models, and its claims tested on our tables (made by `chapters/index.py`).")
     main_findings(report, reports, comparisons, claims, studies)
     beyond_the_thesis(report, reports)
 

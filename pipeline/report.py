@@ -41,24 +41,23 @@ PACKAGE = Path(__file__).resolve().parent
 CSS = """body{font-family:sans-serif;max-width:1150px;margin:1.5em auto;padding:0 1em;
 color:#222;line-height:1.4}table{border-collapse:collapse;font-size:12px;margin:.5em 0}
 td,th{border:1px solid #ccc;padding:2px 6px;text-align:right;vertical-align:top}
-th{background:#eee}td:first-child,th:first-child,td.t{text-align:left}
+th{background:#eee;text-align:left}td:first-child,th:first-child,td.t{text-align:left}
 .reproduced,.holds,.full{background:#e3f6e3}.differs,.does-not-hold,.failed{background:#fbe3e3}
 .erratum,.holds-partly,.partial{background:#fff4d6}.not-printed{background:#eef}
 .not-reproducible,.not-testable,.not-compared,.not-assessable{background:#e6e6e6}
 figure{margin:1em 0}figcaption{font-size:12px;color:#555}img{max-width:100%}
 code{background:#f4f4f4;padding:0 2px}nav.home{font-size:13px}nav.toc{font-size:13px;
 background:#fafafa;border:1px solid #ddd;padding:.3em 1em;margin:1em 0}nav.toc ol{margin:.2em 0}
-nav.toc>ol{columns:2}details>summary{cursor:pointer;font-size:13px;color:#333}
+nav.toc>ol{columns:2}nav.toc>ol>li{break-inside:avoid}
+details>summary{cursor:pointer;font-size:13px;color:#333}
 .caption{font-size:13px;color:#444;font-style:italic;margin:.6em 0 .2em}
 .grids{display:flex;flex-wrap:wrap;gap:.4em 1.5em;align-items:flex-start}
 .grid{margin:.3em 0 .6em;max-width:100%}.grid table{margin:.2em 0;font-size:11px}
 .grid .title{font-size:13px;font-weight:bold}.grid .where{font-size:11px;color:#666;
 max-width:520px}.grid td{white-space:nowrap;padding:1px 4px}.grid td .p{font-family:monospace}
 .grid td .o{color:#555;font-family:monospace}.grid td .sep{color:#aaa;padding:0 2px}
-table.claims th{text-align:left}
 .mark{color:#a05a00;font-weight:bold}.notes{font-size:11px;color:#444;max-width:560px;
-margin:.2em 0 0 1.2em;padding:0}.legend span{padding:1px 6px;margin-right:4px;
-border:1px solid #ccc}.claim .test{font-size:11px;color:#555}
+margin:.2em 0 0 1.2em;padding:0}.claim .test{font-size:11px;color:#555}
 td.claim{text-align:left;max-width:430px}td.found{text-align:left;max-width:330px}"""
 
 VERDICT_MARKS = {"reproduced": "✓", "erratum": "E", "differs": "✗", "not-reproducible": "–",
@@ -564,19 +563,28 @@ def scoreboard(cmp):
     return pd.DataFrame(rows)
 
 
-def scoreboard_sentence(cmp):
-    """The scoreboard in one sentence (what a reader needs before any table)."""
+def scoreboard_sentence(cmp, brief=False):
+    """The scoreboard in one sentence (what a reader needs before any table); ``brief``:
+    the short form of an overview."""
     c = cmp["verdict"].value_counts()
     n = {v: int(c.get(v, 0)) for v in compare.VERDICTS}
     compared = n["reproduced"] + n["differs"] + n["erratum"]
     share = f" ({100 * n['reproduced'] / compared:.0f} %)" if compared else ""
-    text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
-            f"reproduced{share}, {n['erratum']} {'erratum' if n['erratum'] == 1 else 'errata'}"
-            f" (the print contradicts itself), {n['differs']} "
-            f"{'differs' if n['differs'] == 1 else 'differ'}.**")
+    errata = f"{n['erratum']} {'erratum' if n['erratum'] == 1 else 'errata'}"
+    differ = f"{n['differs']} {'differs' if n['differs'] == 1 else 'differ'}"
     split = _differs_classes(cmp)
-    if split is not None and n["differs"]:
-        ok = compared - split["unexplained"]
+    ok = compared - split["unexplained"] if split is not None else None
+    if brief:
+        text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
+                f"reproduced{share}, {errata}, {differ}")
+        if ok is not None and compared:
+            text += f"; {ok} ({100 * ok / compared:.0f} %) reproduced or explained"
+        return text + (f".** {n['not-printed']} lost in the text"
+                       + (f", {n['not-reproducible']} not computable" if n["not-reproducible"]
+                          else "") + ".")
+    text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
+            f"reproduced{share}, {errata} (the print contradicts itself), {differ}.**")
+    if ok is not None and n["differs"]:
         text += (f" Of the differing, {split['reading']} reproduce under a named reading and "
                  f"{split['cause']} have a stated cause: **{ok} of {compared} compared numbers "
                  f"({100 * ok / compared:.0f} %) are reproduced or explained**.")
@@ -638,6 +646,8 @@ class Report:
         The page title (``<h1>``).
     home : str, optional
         Relative link to the page above (e.g. ``../index.html``), shown at the top.
+    toc_levels : tuple of int
+        Heading levels the contents list shows.
 
     Blocks are tuples ``(kind, …)`` — ``("h", level, text)``, ``("p", markdown)``,
     ``("t", df, caption, verdict_column)``, ``("f", path, caption)``, ``("g", groups,
@@ -645,9 +655,10 @@ class Report:
     it, display options). Code may insert such tuples directly.
     """
 
-    def __init__(self, title, home=None):
+    def __init__(self, title, home=None, toc_levels=(2, 3)):
         self.title = title
         self.home = home
+        self.toc_levels = tuple(toc_levels)
         self.blocks = []
 
     def _add(self, *block, **meta):
@@ -738,8 +749,9 @@ class Report:
         return out
 
     def toc(self):
-        """The contents list: ``[(level, text, anchor)]`` of the level-2 and -3 headings."""
-        return [h for h in self.outline() if h[0] in (2, 3)]
+        """The contents list: ``[(level, text, anchor)]`` of the headings of
+        ``toc_levels``."""
+        return [h for h in self.outline() if h[0] in self.toc_levels]
 
     # --- Markdown ---
     def markdown(self, base):
@@ -787,7 +799,7 @@ class Report:
             body.append(f'<nav class="home"><a href="{html.escape(self.home)}">← the whole '
                         "replication</a></nav>")
         body.append(f'<h1 id="{outline[0][2]}">{html.escape(self.title)}</h1>')
-        toc = [h for h in outline if h[0] in (2, 3)]
+        toc = [h for h in outline if h[0] in self.toc_levels]
         if len(toc) > 1:
             body.append(_toc_html(toc))
 
@@ -950,16 +962,34 @@ def _html_claims(claims, prefix="", base=None, brief=False):
     rows = []
     for rec in claims.to_dict("records"):
         claim, where, test, ours, verdict, evidence = _claim_cells(rec, prefix, base)
-        test = "" if brief else test
+        full_where, full_ours = where, ours
+        if brief:              # an overview: the section, not the page and line numbers
+            test, where, ours = "", _short_location(where), _short(ours, 150)
+        where_html = (f' <span class=test title="{html.escape(full_where, quote=True)}">'
+                      f"({inline_html(where)})</span>" if where else "")
         rows.append(
             f'<tr class="{_css_class(verdict)}"><td class="claim">{inline_html(claim)}'
-            f'{f" <span class=test>({inline_html(where)})</span>" if where else ""}'
-            f'{f"<div class=test>Test: {inline_html(test)}</div>" if test else ""}</td>'
-            f'<td class="found">{inline_html(ours)}</td><td class=t><b>{html.escape(verdict)}'
+            f"{where_html}"
+            f'{f"<div class=test>Test: {_test_html(test)}</div>" if test else ""}</td>'
+            f'<td class="found" title="{html.escape(full_ours, quote=True)}">'
+            f"{inline_html(ours)}</td><td class=t><b>{html.escape(verdict)}"
             f"</b></td><td class=t>{inline_html(evidence)}</td></tr>")
     return ("<table class='claims'><thead><tr><th>The thesis claims (where)</th>"
             "<th>What we found</th><th>Verdict</th><th>Evidence</th></tr></thead><tbody>"
             + "".join(rows) + "</tbody></table>")
+
+
+def _test_html(test):
+    """A claim's test: a function of ``pipeline.claims`` named as code, other text as is."""
+    if re.fullmatch(r"[A-Za-z_]\w*", test):
+        return f"<code>pipeline.claims.{html.escape(test)}</code>"
+    return inline_html(test)
+
+
+def _short_location(location):
+    """``Ch. 4, §4.2 (heading lost …), discussion of …; repeated …`` → ``Ch. 4, §4.2``."""
+    plain = re.sub(r"\s*\([^()]*\)", "", location).split(";")[0]
+    return ", ".join(p.strip() for p in plain.split(",")[:2] if p.strip())
 
 
 def _md_claims(claims, prefix="", base=None):

@@ -200,7 +200,8 @@ def test_readings_and_causes_are_marked_listed_and_counted():
     daggers = [c for c in marked if "<span class=mark>†</span>" in c]
     assert len(daggers) == len(with_reading)
     for r in with_reading.itertuples():
-        assert f"† reproduced under the reading “{html.escape(r.reading, quote=False)}”" in page
+        note = f"† reproduced under the reading “{html.escape(r.reading, quote=False)}”"
+        assert note in page
     score = scoreboard(cmp)
     rows = score[score["verdict"].eq("differs")].set_index("which")["count"]
     assert rows.sum() == len(cmp[cmp["verdict"].eq("differs")])
