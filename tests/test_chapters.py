@@ -71,17 +71,32 @@ TABLES = [(ch, name, key) for ch, spec in CHAPTERS.items()
           for name, key in [("comparison.csv", ["id"]), *spec["tables"].items()]]
 
 
-def run_chapter(chapter, out):
-    proc = subprocess.run([sys.executable, "-m", "pipeline", chapter, "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    return out
+RERUN = ("chapter5", "chapter6")       # noisy and switched: run twice for determinism
+
+
+def run_chapters(runs):
+    """``{name: (chapter, out)}`` → every run at once (the chapters use both cores in
+    turns; together they keep them busy), each checked for a clean exit."""
+    procs = {name: subprocess.Popen([sys.executable, "-m", "pipeline", chapter, "--out",
+                                     str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True, cwd=ROOT)
+             for name, (chapter, out) in runs.items()}
+    for name, proc in procs.items():
+        _, err = proc.communicate()
+        assert proc.returncode == 0, f"{name}: {err}"
+    return {name: out for name, (_, out) in runs.items()}
 
 
 @pytest.fixture(scope="module")
-def fresh(tmp_path_factory):
+def all_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("chapters")
-    return {ch: run_chapter(ch, base / ch) for ch in CHAPTERS}
+    return run_chapters({**{ch: (ch, base / ch) for ch in CHAPTERS},
+                         **{f"{ch} again": (ch, base / f"{ch}-again") for ch in RERUN}})
+
+
+@pytest.fixture(scope="module")
+def fresh(all_runs):
+    return {ch: all_runs[ch] for ch in CHAPTERS}
 
 
 def changes(golden, new, key):
@@ -166,10 +181,9 @@ def test_recording_reads_back(fresh, chapter):
     assert verify.returncode == 0, verify.stderr
 
 
-@pytest.mark.parametrize("chapter", ["chapter5", "chapter6"])   # noisy and switched
-def test_rerun_gives_byte_identical_tables(fresh, tmp_path, chapter):
-    again = run_chapter(chapter, tmp_path / "again")
-    first = fresh[chapter]
+@pytest.mark.parametrize("chapter", RERUN)
+def test_rerun_gives_byte_identical_tables(all_runs, chapter):
+    again, first = all_runs[f"{chapter} again"], all_runs[chapter]
     for p in [Path("comparison.csv")] + [Path("tables") / q.name
                                          for q in (first / "tables").glob("*.csv")]:
         assert (again / p).read_bytes() == (first / p).read_bytes(), p

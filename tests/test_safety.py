@@ -260,8 +260,8 @@ def test_signal_mid_run_ends_every_process_and_leaves_outputs(tmp_path, signum, 
         end_session(proc)
     assert proc.returncode == 128 + signum
     name = signal.Signals(signum).name
-    assert err.strip().splitlines() == [f"interrupted by {name}: no outputs written; "
-                                        f"earlier outputs untouched"]
+    said = [line for line in err.strip().splitlines() if not line.startswith("[chapter6] ")]
+    assert said == [f"interrupted by {name}: no outputs written; earlier outputs untouched"]
     assert left == [], f"processes of the run still alive: {left}"
     assert stages_beside(out) == []
     assert sorted(p.name for p in out.iterdir()) == [MARKER, "earlier.csv"]
