@@ -85,6 +85,8 @@ def main(argv=None):
             warnings.simplefilter("ignore", RuntimeWarning)
             return _run(args)
     except USER_ERRORS as exc:
+        from .outputs import remove_live_stages
+        remove_live_stages()        # a stage made before the error goes now, not at exit
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

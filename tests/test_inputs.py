@@ -42,14 +42,13 @@ def test_bad_model_file_names_file_and_key(tmp_path, edit, key, problem):
         assert f": {key}: " in msg
 
 
-def test_cli_bad_model_exits_2_and_keeps_earlier_outputs(tmp_path):
+def test_cli_bad_model_exits_2_and_keeps_earlier_outputs(tmp_path, cli_in_process):
     out = tmp_path / "out"
     out.mkdir()
     (out / MARKER).write_text("an earlier run of the pipeline wrote this folder")
     (out / "earlier.txt").write_text("keep me")
     bad = write(tmp_path, GOOD.replace("-0.0575", "inf", 1))
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "chapter6", "--model", str(bad),
-                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = cli_in_process("chapter6", "--model", bad, "--out", out)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0] and "models.light.A[1][2]" in lines[0]
@@ -57,11 +56,9 @@ def test_cli_bad_model_exits_2_and_keeps_earlier_outputs(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.toml", "out"]  # no stage left
 
 
-def test_cli_model_missing_a_load(tmp_path):
+def test_cli_model_missing_a_load(tmp_path, cli_in_process):
     text = GOOD[:GOOD.index("[models.heavy]")]
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "chapter6", "--model",
-                           str(write(tmp_path, text)), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = cli_in_process("chapter6", "--model", write(tmp_path, text), "--out", tmp_path / "o")
     assert proc.returncode == 2 and "models.heavy: missing" in proc.stderr
     assert not (tmp_path / "o").exists()
 
@@ -88,13 +85,11 @@ def test_metrics_on_known_signals():
     assert settling_time(t, np.ones_like(t), 0.02) == float("inf")
 
 
-def test_cli_chapter_model_without_a_needed_input_names_it(tmp_path):
+def test_cli_chapter_model_without_a_needed_input_names_it(tmp_path, cli_in_process):
     """Input names are free in a model file; a chapter that needs deltaE says so."""
     bad = write(tmp_path, GOOD.replace('inputs = ["mB", "deltaB", "mE", "deltaE"]',
                                        'inputs = ["mB", "deltaB", "mE", "dE"]', 1))
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "chapter6", "--model", str(bad),
-                           "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                          cwd=ROOT)
+    proc = cli_in_process("chapter6", "--model", bad, "--out", tmp_path / "o")
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0]

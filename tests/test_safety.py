@@ -59,14 +59,14 @@ def test_cli_refuses_foreign_nonempty_folder(tmp_path):
     assert stages_beside(out) == []
 
 
-def test_cli_replaces_its_own_output_and_accepts_empty_folder(tmp_path):
+def test_cli_replaces_its_own_output_and_accepts_empty_folder(tmp_path, cli_in_process):
     out = tmp_path / "out"
     out.mkdir()                                               # empty: fine to use
-    first = run_cli("chapter7", "--out", out)
+    first = cli_in_process("chapter7", "--out", out)
     assert first.returncode == 0, first.stderr
     assert (out / MARKER).is_file() and (out / "comparison.csv").is_file()
     (out / "stale.txt").write_text("from an older run")
-    second = run_cli("chapter7", "--out", out)                # marker present: replaced
+    second = cli_in_process("chapter7", "--out", out)         # marker present: replaced
     assert second.returncode == 0, second.stderr
     assert (out / MARKER).is_file() and (out / "comparison.csv").is_file()
     assert not (out / "stale.txt").exists()
@@ -74,8 +74,8 @@ def test_cli_replaces_its_own_output_and_accepts_empty_folder(tmp_path):
 
 
 def test_cli_bad_input_after_stage_made_leaves_no_stage(tmp_path):
-    # the stage is made before the model file is read: the DataError ends the run through
-    # the interpreter's exit, and the registry's atexit hook must remove the stage
+    # the model file is read before any stage is made; whichever comes first, no stage
+    # and no change to the earlier outputs may remain
     out = earlier_output(tmp_path / "out")
     bad = tmp_path / "model.toml"
     bad.write_text((ROOT / "data/models/chapter6.toml").read_text().replace("-0.0575", "inf", 1))

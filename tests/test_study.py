@@ -242,12 +242,12 @@ BAD_EDITS = [
 
 
 @pytest.mark.parametrize("edit, key, problem", BAD_EDITS)
-def test_bad_study_file_gives_one_line_exit_2_and_no_outputs(tmp_path, edit, key, problem):
+def test_bad_study_file_gives_one_line_exit_2_and_no_outputs(tmp_path, edit, key, problem,
+                                                            cli_in_process):
     bad = tmp_path / "bad.toml"
     bad.write_text(edit(study_text()))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "study", str(bad), "--out",
-                           str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = cli_in_process("study", bad, "--out", out)
     assert proc.returncode == 2
     errors = [line for line in proc.stderr.splitlines() if not line.startswith("[")]
     assert len(errors) == 1 and errors[0].startswith(f"error: {bad}: "), proc.stderr

@@ -83,11 +83,10 @@ def test_a_point_without_an_operating_point_is_a_row_with_its_reason(sweep_file)
      "must be"),
     (lambda s: s.replace('inputs = ["deltaE", "mB"]', 'inputs = ["u9"]'), "inputs", "must be"),
 ])
-def test_bad_sweep_file_gives_one_line_and_exit_2(sweep_file, tmp_path, edit, key, problem):
+def test_bad_sweep_file_gives_one_line_and_exit_2(sweep_file, tmp_path, edit, key, problem,
+                                                 cli_in_process):
     sweep_file.write_text(edit(sweep_file.read_text()))
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "sweep", str(sweep_file), "--out",
-                           str(tmp_path / "out"), "--workers", "0"], capture_output=True,
-                          text=True, cwd=ROOT)
+    proc = cli_in_process("sweep", sweep_file, "--out", tmp_path / "out", "--workers", "0")
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and key in lines[0]
