@@ -194,3 +194,129 @@ def lqg_loop(A, B, C, G, K, L):
     F = np.block([[A, -B @ K], [L @ C, A - B @ K - L @ C]])
     N = np.block([[G, np.zeros((n, L.shape[1]))], [np.zeros((n, G.shape[1])), L]])
     return F, N
+
+
+def printed_half_width(value):
+    """Half a unit of the last digit of a number as written in a data file (``-0.056`` →
+    0.0005; an integral ``4591.0`` → 0.5, i.e. printed as an integer).
+
+    For inputs whose file values keep exactly the printed digits (no trailing zeros lost).
+    """
+    from decimal import Decimal
+    d = Decimal(repr(float(value))).normalize()
+    return 0.5 * 10.0 ** min(d.as_tuple().exponent, 0)
+
+
+def precision_box(values, mode="round"):
+    """The interval of true values a printed number stands for.
+
+    ``"round"``: within half a unit of the last printed digit. ``"chop"``: the print cut
+    the digits off (truncation toward zero): ``|true|`` between ``|printed|`` and one unit
+    more, on the printed side of zero.
+
+    Returns
+    -------
+    lo, hi : ndarray
+    """
+    v = np.asarray(values, float)
+    h = np.array([printed_half_width(x) for x in v.ravel()]).reshape(v.shape)
+    h = np.where(v == 0, 0.0, h)                     # a printed 0 of an input stays 0
+    if mode == "round":
+        return v - h, v + h
+    if mode == "chop":
+        far = v + 2 * h * np.sign(v)
+        return np.minimum(v, far), np.maximum(v, far)
+    raise DesignError(f"unknown precision mode {mode!r} (round, chop)")
+
+
+def fit_input_to_gains(A, lo, hi, designs, iterations=30):
+    """The input column ``b`` within ``[lo, hi]`` whose LQR gains come closest to printed
+    gains, in units of each gain entry's tolerance.
+
+    Sequential bounded linear least squares: at each step the gains are linearized in the
+    free entries of ``b`` (finite differences) and the convex bounded problem is solved
+    exactly (``scipy.optimize.lsq_linear``), so a reported misfit is the box's best, not a
+    local stop. Entries with ``lo == hi`` are fixed.
+
+    Parameters
+    ----------
+    A : array_like (n x n)
+    lo, hi : array_like (n,)
+        The box (e.g. :func:`precision_box` of the printed column).
+    designs : sequence of (Q, R, K_printed, K_tol)
+        LQR weights and the printed gain (1 x n) each is compared with.
+
+    Returns
+    -------
+    b : ndarray (n x 1)
+    residual : ndarray
+        ``(K(b) − K_printed) / K_tol`` of every design, concatenated.
+    """
+    from scipy.optimize import lsq_linear
+
+    A = np.asarray(A, float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    free = np.nonzero(hi > lo)[0]
+    mid, half = (lo + hi) / 2, (hi - lo) / 2
+
+    def col(u):
+        b = mid.copy()
+        b[free] += u * half[free]
+        return b[:, None]
+
+    def residual(u):
+        b = col(u)
+        return np.concatenate([((lqr_gain(A, b, Q, np.atleast_2d(R))[0] - np.atleast_2d(Kp))
+                                / np.atleast_2d(t)).ravel() for Q, R, Kp, t in designs])
+
+    u = np.zeros(free.size)
+    r = residual(u)
+    step = 1e-4
+    for _ in range(iterations):
+        J = np.array([(residual(u + step * e) - r) / step for e in np.eye(free.size)]).T
+        new = lsq_linear(J, -r + J @ u, bounds=(-1.0, 1.0)).x
+        r_new = residual(new)
+        if r_new @ r_new >= r @ r - 1e-12 * max(1.0, r @ r):
+            if r_new @ r_new < r @ r:
+                u, r = new, r_new
+            break
+        u, r = new, r_new
+    return col(u), r
+
+
+def diagonal_q_for_gain(A, B, K, R):
+    """Inverse LQR with a diagonal Q: the ``P`` and ``Q = diag(q)`` for which ``K`` is the
+    LQR gain of ``(A, B, Q, R)``.
+
+    Unknowns: the symmetric P and the diagonal of Q; equations ``BᵀP = RK`` and
+    ``AᵀP + PA − KᵀRK + Q = 0`` — linear once K is fixed, solved by least squares. For a
+    single input and n = 4 the system is square. The answer is an LQR design only if
+    ``q ≥ 0`` and ``P > 0`` (check them); ``residual`` is the equations' misfit.
+
+    Returns
+    -------
+    P : ndarray (n x n)
+    q : ndarray (n,)
+    residual : float
+    """
+    A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
+    K, R = np.atleast_2d(np.asarray(K, float)), np.atleast_2d(np.asarray(R, float))
+    n = A.shape[0]
+    idx = [(i, j) for i in range(n) for j in range(i, n)]
+
+    def sym(x):
+        M = np.zeros((n, n))
+        for k, (i, j) in enumerate(idx):
+            M[i, j] = M[j, i] = x[k]
+        return M
+
+    def equations(x):
+        P, Q = sym(x[:len(idx)]), np.diag(x[len(idx):])
+        ric = A.T @ P + P @ A + Q
+        return np.r_[(B.T @ P).ravel(), [ric[i, j] for i, j in idx]]
+
+    M = np.array([equations(e) for e in np.eye(len(idx) + n)]).T
+    KRK = K.T @ R @ K
+    rhs = np.r_[(R @ K).ravel(), [KRK[i, j] for i, j in idx]]
+    x = np.linalg.lstsq(M, rhs, rcond=None)[0]
+    return sym(x[:len(idx)]), x[len(idx):], float(np.linalg.norm(M @ x - rhs))
