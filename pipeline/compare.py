@@ -120,12 +120,11 @@ def _try_readings(rec, printed, ours, factor, readings):
     value, tol = value * factor, tol * factor
     tried = [(TRUNCATED, ours)] + [(label, float(v)) for label, v in readings]
     rec["_tried"] = tried
-    for label, v in tried:
-        fits = (is_truncation(printed, v, factor) if label == TRUNCATED
-                else np.isfinite(v) and abs(v - value) <= tol * (1 + 1e-9))
-        if fits:
-            rec.update(reading=label, reading_value=v)
-            return
+    rec["_fits"] = [(label, v) for label, v in tried
+                    if (is_truncation(printed, v, factor) if label == TRUNCATED
+                        else np.isfinite(v) and abs(v - value) <= tol * (1 + 1e-9))]
+    if rec["_fits"]:
+        rec.update(reading=rec["_fits"][0][0], reading_value=rec["_fits"][0][1])
 
 
 def table(rows):
@@ -133,10 +132,12 @@ def table(rows):
     return pd.DataFrame(list(rows), columns=COLUMNS)
 
 
-def finish_row(rec, cause=""):
+def finish_row(rec, cause="", tried_note=""):
     """Set ``explained`` and, for a differing row with neither a reading nor a note, the
-    note of what was tried (``cause``: the printed entry's ``differs_note``)."""
+    note of what was tried (``cause``: the printed entry's ``differs_note``;
+    ``tried_note``: its ``unexplained_note``, added to that note)."""
     tried = rec.pop("_tried", [])
+    rec.pop("_fits", None)
     refuted = rec.pop("_refuted", None)
     if rec["verdict"] not in COMPARED:
         rec["explained"] = ""
@@ -150,6 +151,8 @@ def finish_row(rec, cause=""):
         if refuted:
             rec["note"] += (f"; truncation fits this entry but not the item's "
                             f"{', '.join(refuted[:4])}{' …' if len(refuted) > 4 else ''}")
+        if tried_note:
+            rec["note"] += f"; {tried_note}"
     return rec
 
 
@@ -272,14 +275,16 @@ class Ledger:
                         for e in v if isinstance(e, dict) and "id" in e}
 
     def cause(self, row_id):
-        """The ``differs_note`` of the printed entry a row belongs to (its id, or the
-        longest ``/``-prefix of it that names an entry)."""
+        """``(differs_note, unexplained_note)`` of the printed entry a row belongs to (its
+        id, or the longest ``/``-prefix of it that names an entry): the stated cause of a
+        difference, and what was tried where no cause is known."""
         parts = re.sub(r"\[.*$", "", row_id).split("/")
         for n in range(len(parts), 0, -1):
             entry = self.entries.get("/".join(parts[:n]))
             if entry is not None:
-                return str(entry.get("differs_note", ""))
-        return ""
+                return (str(entry.get("differs_note", "")),
+                        str(entry.get("unexplained_note", "")))
+        return "", ""
 
     def add(self, rec):
         """Add one row made by :func:`row` or :meth:`cell_row`."""
@@ -297,9 +302,11 @@ class Ledger:
         for r in rows:
             key = (item_of(r["id"]), r["tolerance"])
             if r["reading"] == TRUNCATED and key in refuted:
-                r.update(reading="", reading_value=np.nan)
+                others = [(label, v) for label, v in r.get("_fits", []) if label != TRUNCATED]
+                r.update(reading=others[0][0] if others else "",
+                         reading_value=others[0][1] if others else np.nan)
                 r["_refuted"] = refuted[key]
-        return table(finish_row(r, self.cause(r["id"])) for r in rows)
+        return table(finish_row(r, *self.cause(r["id"])) for r in rows)
 
     def compare_vector(self, id, location, quantity, printed, ours, alternatives=()):
         """Compare a printed vector entry by entry (``alternatives`` as in

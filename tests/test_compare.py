@@ -48,6 +48,16 @@ def test_truncation_stands_only_if_the_item_is_cut_that_way():
     assert t.loc["m[1]", "reading"] == "" and "not the item's [2]" in t.loc["m[1]", "note"]
 
 
+def test_a_refuted_truncation_falls_back_to_the_next_reading_and_tried_notes_add_up():
+    ledger = compare.Ledger("f.toml", {"m": [{"id": "m", "unexplained_note": "bands tried"}]})
+    ledger.add(compare.row("m[1]", "", "", "2.184", 2.1847, readings=[("from printed K", 2.1842)]))
+    ledger.add(compare.row("m[2]", "", "", "3.001", 3.0008))      # refutes truncation
+    ledger.add(compare.row("m[3]", "", "", "5.000", 5.2))
+    t = ledger.table().set_index("id")
+    assert t.loc["m[1]", "reading"] == "from printed K" and t.loc["m[1]", "explained"] == "yes"
+    assert t.loc["m[3]", "explained"] == "no" and t.loc["m[3]", "note"].endswith("; bands tried")
+
+
 @pytest.mark.parametrize("chapter", ["chapter4", "chapter5", "chapter6", "chapter7"])
 def test_golden_comparison_keeps_the_rules(chapter):
     """Every reproduced row is within its tolerance, every differing row has a note."""
