@@ -126,10 +126,10 @@ def test_study_file_with_names_the_thesis_never_uses(study_file):
         pytest.approx(run.J, rel=1e-12)
 
 
-def test_study_command_writes_a_report_without_thesis_columns(study_file, tmp_path):
+def test_study_command_writes_a_report_without_thesis_columns(study_file, tmp_path,
+                                                             cli_in_process):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "study", str(study_file),
-                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = cli_in_process("study", study_file, "--out", out)
     assert proc.returncode == 0, proc.stderr
     assert "[evening]" in proc.stderr                          # progress lines
     names = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
@@ -263,7 +263,8 @@ def test_bad_study_file_errors_from_the_api(study_file):
         st.load_study(study_file)
 
 
-def test_chapter_on_a_user_model_writes_its_own_folder_and_names_the_model(tmp_path):
+def test_chapter_on_a_user_model_writes_its_own_folder_and_names_the_model(tmp_path,
+                                                                          cli_in_process):
     import os
     import shutil
     model = tmp_path / f"my_loads_{os.getpid()}.toml"
@@ -272,8 +273,7 @@ def test_chapter_on_a_user_model_writes_its_own_folder_and_names_the_model(tmp_p
     before = own.stat().st_mtime_ns if own.exists() else None
     target = ROOT / "reports" / f"chapter7-{model.stem}"
     try:
-        proc = subprocess.run([sys.executable, "-m", "pipeline", "chapter7", "--model",
-                               str(model)], capture_output=True, text=True, cwd=ROOT)
+        proc = cli_in_process("chapter7", "--model", model)
         assert proc.returncode == 0, proc.stderr
         assert str(target) in proc.stdout
         assert f"**Models:** `{model}`" in (target / "report.md").read_text()
@@ -282,13 +282,15 @@ def test_chapter_on_a_user_model_writes_its_own_folder_and_names_the_model(tmp_p
         shutil.rmtree(target, ignore_errors=True)
 
 
-def test_example_script_and_example_study_file_give_the_same_tables(tmp_path):
-    script = subprocess.run([sys.executable, str(ROOT / "examples/two_points.py"),
-                             str(tmp_path / "api")], capture_output=True, text=True, cwd=ROOT)
-    assert script.returncode == 0, script.stderr
-    cli = subprocess.run([sys.executable, "-m", "pipeline", "study",
-                          str(ROOT / "data/studies/two_points.toml"), "--out",
-                          str(tmp_path / "file")], capture_output=True, text=True, cwd=ROOT)
+def test_example_script_and_example_study_file_give_the_same_tables(tmp_path, cli_in_process):
+    # the script in its own interpreter, the command meanwhile in this one
+    script = subprocess.Popen([sys.executable, str(ROOT / "examples/two_points.py"),
+                               str(tmp_path / "api")], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    cli = cli_in_process("study", ROOT / "data/studies/two_points.toml", "--out",
+                         tmp_path / "file")
+    _, err = script.communicate()
+    assert script.returncode == 0, err
     assert cli.returncode == 0, cli.stderr
     for name in ("performance.csv", "switching_matrices.csv", "eigenvalues.csv"):
         a = pd.read_csv(tmp_path / "api" / "tables" / name)
@@ -296,12 +298,12 @@ def test_example_script_and_example_study_file_give_the_same_tables(tmp_path):
         pd.testing.assert_frame_equal(a, b, rtol=1e-12)
 
 
-def test_study_refuses_a_foreign_out_folder_before_computing(study_file, tmp_path):
+def test_study_refuses_a_foreign_out_folder_before_computing(study_file, tmp_path,
+                                                            cli_in_process):
     out = tmp_path / "mine"
     out.mkdir()
     (out / "draft.txt").write_text("my notes")
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "study", str(study_file),
-                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = cli_in_process("study", study_file, "--out", out)
     assert proc.returncode == 2
     assert proc.stderr.startswith(f"error: {out}: not written by this pipeline")
     assert "[evening]" not in proc.stderr                  # refused before any design
