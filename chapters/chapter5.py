@@ -23,11 +23,11 @@
 import numpy as np
 import pandas as pd
 
-from pipeline import figures, metrics, stochastic
+from pipeline import figures, implied, metrics, stochastic
 from pipeline.chapter import ChapterRun
 from pipeline.design import kalman_gain, lqg_loop, lqr_gain
 from pipeline.simulate import simulate_fixed_step
-from pipeline.compare import count_reproduced
+from pipeline.compare import count_reproduced, parse_printed
 from pipeline.study import Lqr, design_loop, grid, single_response, switched_responses
 from pipeline.switching import switching_matrix
 
@@ -77,6 +77,40 @@ indiv = {x: design_loop(model, x, Lqr("custom", np.eye(4), np.eye(1)), f"K{x}")
 for x, d in indiv.items():
     e = printed[f"5.2/K{x}"]
     ledger.compare_vector(e["id"], e["location"], f"K{x}", e["printed"][0], d.K[0])
+
+
+def printed_matrix(entry):
+    """A printed gain as numbers (4 decimals as printed): the input of the readings below."""
+    rows = entry["printed"] if isinstance(entry["printed"][0], list) else [entry["printed"]]
+    return np.array([[parse_printed(v)[0] for v in r] for r in rows])
+
+
+# KδE (not reproduced): can the printed B column's own rounding explain it? Each entry of
+# the δE column moves within half a unit of its last printed digit.
+e = printed["5.2/KdeltaE"]
+kde_target = [parse_printed(v) for v in e["printed"][0]]
+b_de = model.input_column("deltaE")[:, 0]
+kde_box = np.array([0.0, 5e-4, 5e-5, 5e-3])          # B = [0, 0.001, -0.0011, -4.80]'
+kde_fit = implied.closest_in_box(
+    lambda b: lqr_gain(model.A, b[:, None], np.eye(4), np.eye(1))[0][0], b_de, kde_box,
+    [v for v, _ in kde_target], [t for _, t in kde_target], starts=10, seed=0)
+kde_rows = [{"reading": "ours: printed B column, lqr(Q = I, R = 1)", "B_col": str(b_de),
+             **{f"k{j + 1}": v for j, v in enumerate(indiv["deltaE"].K[0])}},
+            {"reading": "B column anywhere within its printed rounding (closest found, "
+                        "bounded least squares, 11 starts, seed 0)",
+             "B_col": str(np.round(kde_fit.x, 6)),
+             **{f"k{j + 1}": v for j, v in enumerate(kde_fit.value)}},
+            {"reading": "B[2] with the chapter-5 print's sign (-0.001)",
+             "B_col": str(b_de * [1, -1, 1, 1]),
+             **{f"k{j + 1}": v for j, v in enumerate(
+                 lqr_gain(model.A, (b_de * [1, -1, 1, 1])[:, None], np.eye(4), np.eye(1))[0][0])}}]
+for r in kde_rows:
+    r["reproduced"] = sum(abs(r[f"k{j + 1}"] - v) <= t * (1 + 1e-9)
+                          for j, (v, t) in enumerate(kde_target))
+art.add_table("kdeltaE_readings", pd.DataFrame(kde_rows),
+              "KδE (printed [-0.711 1142.92 -37.911 -0.4112]) under readings of the printed "
+              f"δE column of B; worst |diff|/tol within the rounding box {kde_fit.worst:.4g}",
+              "pipeline.implied.closest_in_box")
 B_pss = model.input_column("PSS")
 coord_B = {x: np.hstack([B_pss, model.input_column(x)]) for x in UPFC}
 coord_K = {x: lqr_gain(model.A, coord_B[x], np.eye(4), np.eye(2))[0] for x in UPFC}
@@ -87,7 +121,9 @@ for x in UPFC:
     G = model.input_column(x)
     kalman[x] = kalman_gain(model.A, G, C, W_SCALE * G.T @ G, V_SCALE * C @ C.T)[0]
     e = printed[f"L/{x}"]
-    ledger.compare_vector(e["id"], e["location"], f"L ({x})", e["printed"], kalman[x][:, 0])
+    ledger.compare_vector(e["id"], e["location"], f"L ({x})", e["printed"], kalman[x][:, 0],
+                          alternatives=[("as MATLAB's format-short display (common factor, "
+                                         "4 decimals)", implied.matlab_display(kalman[x][:, 0]))])
 
 # %% [markdown]
 # ## Case I.(i) and I.(ii) — switching matrices, responses, Table 5.5
@@ -97,8 +133,16 @@ loops = {**{("I.i", x): model.A - model.input_column(x) @ indiv[x].K for x in UP
          **{("I.ii", x): model.A - coord_B[x] @ coord_K[x] for x in UPFC}}
 S = {(case, a, b): switching_matrix(loops[(case, a)], loops[(case, b)], C)[0]
      for case in ("I.i", "I.ii") for a, b in PAIRS}
+# The same loops from the gains as printed (4 decimals): evidence only.
+printed_loops = {**{("I.i", x): model.A - model.input_column(x) @ printed_matrix(
+                        printed[f"5.2/K{x}"]) for x in UPFC},
+                 **{("I.ii", x): model.A - coord_B[x] @ printed_matrix(
+                        printed[f"5.2/{COORD_GAIN[x]}"]) for x in UPFC}}
+FROM_PRINTED = "from the printed gains"
 for (a, b), label in PAIR_LABEL.items():
-    ledger.compare_matrix(printed[f"S/I.i/{label}"], S[("I.i", a, b)], f"S {a}/{b}")
+    ledger.compare_matrix(printed[f"S/I.i/{label}"], S[("I.i", a, b)], f"S {a}/{b}",
+                          alternatives=[(FROM_PRINTED, switching_matrix(
+                              printed_loops[("I.i", a)], printed_loops[("I.i", b)], C)[0])])
 # The two unlabelled matrices: which switched pair (either case, either order) are they?
 candidates = {(case, a, b): S[(case, a, b)] for case, a, b in S}
 candidates.update({(case, b, a): switching_matrix(loops[(case, b)], loops[(case, a)], C)[0]
@@ -117,7 +161,10 @@ for name in ("S/unlabelled-1", "S/unlabelled-2"):
                                                  ascending=[False, True]).iloc[0]
     key = (best["case"], best["master"], best["alternate"])
     ledger.compare_matrix(printed[name], candidates[key],
-                       f"best candidate: case {key[0]}, {key[1]} / {key[2]}")
+                       f"best candidate: case {key[0]}, {key[1]} / {key[2]}",
+                       alternatives=[(FROM_PRINTED, switching_matrix(
+                           printed_loops[(key[0], key[1])], printed_loops[(key[0], key[2])],
+                           C)[0])])
 
 single = {key: single_response(key, A, C, X0, T_END) for key, A in loops.items()}
 switched = switched_responses({(case, a, b): (loops[(case, a)], loops[(case, b)],
@@ -180,17 +227,81 @@ blocks = {(a, b): block_loops(a, b) for a, b in PAIRS}
 blocks_runs = switched_responses({("blocks", a, b): (*blocks[(a, b)],
                                                     switching_matrix(*blocks[(a, b)], C)[0],
                                                     C, X0, T_END) for a, b in PAIRS})
+# Table 5.5's switched rows (0 of 4 J reproduce) under every reading tried: which loop is
+# the master, the gains as printed, a Simulink-like fixed step, other loops, x(0), horizon.
+def measured(t, y, J):
+    return {"Mp": metrics.peak_overshoot(t, y), "Ts2": metrics.settling_time(t, y, 0.02),
+            "Ts5": metrics.settling_time(t, y, 0.05), "J": J}
+
+
+def exact(A1, A2, x0=X0, t_end=T_END):
+    return switched_responses({("r",): (A1, A2, switching_matrix(A1, A2, C)[0], C, x0,
+                                         t_end)})[("r",)].metrics
+
+
+def stepped(A1, A2, h):
+    f = simulate_fixed_step(A1, A2, switching_matrix(A1, A2, C)[0], C, X0, T_END, h)
+    return measured(f.t, (f.X @ C.T)[:, 0], f.J)
+
+
+case_i_loops = {x: loops[("I.i", x)] for x in UPFC}
+T55_READINGS = {
+    "coordinated gains Ka-Kd, exact (ours)": lambda a, b: switched[("I.ii", a, b)].metrics,
+    "coordinated, master and alternate swapped": lambda a, b: exact(loops[("I.ii", b)],
+                                                                     loops[("I.ii", a)]),
+    "coordinated, from the printed Ka-Kd": lambda a, b: exact(printed_loops[("I.ii", a)],
+                                                               printed_loops[("I.ii", b)]),
+    **{f"coordinated, fixed step {h * 1e3:g} ms": (lambda h: lambda a, b: stepped(
+        loops[("I.ii", a)], loops[("I.ii", b)], h))(h) for h in (1e-3, 1e-2, 5e-2, 1e-1)},
+    "coordinated, x(0) = [1 0 0 0]'": lambda a, b: exact(loops[("I.ii", a)],
+                                                         loops[("I.ii", b)],
+                                                         x0=np.array([1.0, 0, 0, 0])),
+    "coordinated, horizon 10 s": lambda a, b: exact(loops[("I.ii", a)], loops[("I.ii", b)],
+                                                    t_end=10.0),
+    "individual-gain blocks (Table 5.3), exact": lambda a, b: blocks_runs[("blocks", a, b)].metrics,
+    "individual-gain blocks, swapped": lambda a, b: exact(*blocks[(a, b)][::-1]),
+    "Case I.(i) loops (no PSS), exact": lambda a, b: switched[("I.i", a, b)].metrics,
+    "Case I.(i) loops, swapped": lambda a, b: exact(case_i_loops[b], case_i_loops[a]),
+}
+t55 = {(e["row"], e["quantity"]): e for e in run.printed_list("tables") if e["table"] == "5.5"}
 readings = []
-for a, b in PAIRS:
-    for reading, resp in (("coordinated gains Ka-Kd, exact", switched[("I.ii", a, b)]),
-                          ("individual-gain blocks (Table 5.3), exact",
-                           blocks_runs[("blocks", a, b)])):
-        readings.append({"pair": f"PSS+{a} / PSS+{b}", "reading": reading, **resp.metrics})
-    readings.append({"pair": f"PSS+{a} / PSS+{b}", "reading": "coordinated gains, fixed step 1 ms",
-                     "J": fixed[(a, b)].J})
-art.add_table("table5_5_readings", pd.DataFrame(readings),
-              "Table 5.5 switched rows under the readings tried (printed values in "
-              "comparison.csv)", "pipeline.simulate")
+for reading, how in T55_READINGS.items():
+    for a, b in PAIRS:
+        label = f"Switch PSS+{a} / PSS+{b}".replace("delta", "δ")
+        m = how(a, b)
+        ok = {f"{q}_ok": ledger.cell_row(t55[(label, p)], m[q])["verdict"] == "reproduced"
+              for q, p in (("Mp", "Mp"), ("Ts2", "Ts"), ("Ts5", "Ts"), ("J", "J"))}
+        readings.append({"pair": f"PSS+{a} / PSS+{b}", "reading": reading,
+                         **{q: m[q] for q in ("Mp", "Ts2", "Ts5", "J")}, **ok})
+readings = pd.DataFrame(readings)
+art.add_table("table5_5_readings", readings,
+              "Table 5.5 switched rows under the readings tried; *_ok: the printed cell "
+              "(Mp, Ts against Ts2 and Ts5, J) is reproduced under that reading (printed "
+              "values in comparison.csv). No reading reproduces all four pairs",
+              "pipeline.simulate.simulate_switched, pipeline.simulate.simulate_fixed_step")
+art.add_table("table5_5_readings_summary", readings.groupby("reading", sort=False)[
+                  ["Mp_ok", "Ts2_ok", "Ts5_ok", "J_ok"]].sum().reset_index(),
+              "Table 5.5 switched rows: printed cells reproduced per reading (of 4 pairs)",
+              "chapters/chapter5.py")
+
+# The coordinated rows' Mp and Ts (6 of 8 differ): the settling band and the gains as printed.
+coord_readings = []
+for x in UPFC:
+    label = f"Coordinated PSS+{x}".replace("delta", "δ")
+    for source, A_cl in (("ours", loops[("I.ii", x)]), ("printed Ka-Kd", printed_loops[("I.ii", x)])):
+        r = single_response(("coord", source, x), A_cl, C, X0, T_END)
+        row = {"row": label, "gains": source, "Mp": r.metrics["Mp"],
+               "Mp_ok": ledger.cell_row(t55[(label, "Mp")], r.metrics["Mp"])["verdict"]
+               == "reproduced"}
+        for band in (0.005, 0.01, 0.02, 0.05):
+            ts = metrics.settling_time(r.t, r.y, band)
+            row[f"Ts {band:.1%}"] = ts
+            row[f"Ts {band:.1%} ok"] = ledger.cell_row(t55[(label, "Ts")], ts)["verdict"] == "reproduced"
+        coord_readings.append(row)
+art.add_table("table5_5_coordinated_readings", pd.DataFrame(coord_readings),
+              "Table 5.5 coordinated rows: Mp and the settling time for bands of 0.5-5 % of "
+              "max|Δω| (= |Δω(0)| = 1), from our gains and from the printed Ka-Kd; *_ok: the "
+              "printed cell is reproduced under that reading", "pipeline.metrics")
 
 # %% [markdown]
 # ## Case II.(i) — LQR vs LQG under noise (Table 5.6); Case II.(ii) — switched LQG (5.7)
@@ -231,6 +342,53 @@ art.add_figure("fig5_7_lqr_vs_lqg", figures.response_grid,
                  for x in UPFC], tn, T_NOISE, f"Δω under noise from {NOISE_ONSET:g} s (seed {SEEDS[0]})"),
                "Figs 5.7–5.8: LQR and LQG under process and measurement noise",
                "pipeline.stochastic.simulate")
+
+# Case II.(i) claim "LQG minimizes the steady-state error compared to LQR" under readings of
+# what the LQR feeds back. Each reading runs LQR and LQG on the same noise path per seed.
+READINGS_LQR_FEED = {
+    "(0) true state": "u = −Kx (the LQR sees no measurement noise; Table 5.6 above)",
+    "(a) measured state x + v": "u = −K(x + v), v white, intensity V on every state "
+                                "(V·I₄, the filter's per-channel level)",
+    "(b) measured output channel": "u = −K(x + Cᵀv): the noisy Δω the filter sees replaces "
+                                   "the true one, the other states exact",
+}
+lqg_vs_lqr = []
+for x in UPFC:
+    Bx = model.input_column(x)
+    W, V = W_SCALE * Bx.T @ Bx, V_SCALE * C @ C.T
+    F_lqg, N_lqg = lqg_loop(model.A, Bx, C, Bx, indiv[x].K, kalman[x])
+    for reading in READINGS_LQR_FEED:
+        if reading.startswith("(a)"):      # 4 noise channels; the filter sees the Δω one
+            E, Vn, to_kf = np.eye(4), V_SCALE * np.eye(4), C
+        else:                              # 1 noise channel, the filter's
+            E, Vn, to_kf = (np.zeros((4, 1)) if reading.startswith("(0)") else C.T), V, np.eye(1)
+        lqr_F, lqr_N = stochastic.lqr_measured_loop(model.A, Bx, Bx, indiv[x].K, E)
+        kf_N = np.hstack([N_lqg[:, :1], N_lqg[:, 1:] @ to_kf])
+        F, N = stochastic.common_noise((lqr_F, lqr_N), (F_lqg, kf_N))
+        noise = np.block([[W, np.zeros((1, Vn.shape[1]))], [np.zeros((Vn.shape[0], 1)), Vn]])
+        Phi, Qd = stochastic.discretize(F, N, noise, H_NOISE)
+        Z, _ = stochastic.simulate(Phi, stochastic.noise_factor(Qd),
+                                   np.concatenate([X0, X0, X0]), steps, SEEDS, onset)
+        y_lqr, y_lqg = Z[:, 1, :], Z[:, 5, :]
+        J_lqr, J_lqg = (np.trapezoid(y * y, tn, axis=0) for y in (y_lqr, y_lqg))
+        ess_lqr, ess_lqg = (stochastic.steady_state_error(tn, y, ESS_WINDOW)
+                            for y in (y_lqr, y_lqg))
+        lqg_vs_lqr.append({
+            "reading": reading, "input": x, "J_lqr": J_lqr.mean(), "J_lqg": J_lqg.mean(),
+            "lqg_better": bool(J_lqg.mean() < J_lqr.mean()),
+            "note": (f"{READINGS_LQR_FEED[reading]}; LQG lower J in "
+                     f"{int(np.sum(J_lqg < J_lqr))}/{len(SEEDS)} seeds; Ess (RMS, last "
+                     f"{ESS_WINDOW:g} s) LQR {ess_lqr.mean():.4g}, LQG {ess_lqg.mean():.4g}, "
+                     f"LQG lower in {int(np.sum(ess_lqg < ess_lqr))}/{len(SEEDS)} seeds")})
+art.add_table("lqg_vs_lqr_readings", pd.DataFrame(lqg_vs_lqr),
+              "Case II.(i), 'LQG beats LQR under noise', under three readings of what the "
+              f"LQR feeds back. J = ∫₀^{T_NOISE:g} Δω² dt of the true Δω (trapezoid, "
+              f"{H_NOISE:g} s grid), mean over seeds {SEEDS[0]}–{SEEDS[-1]}; LQR and LQG "
+              "share each seed's noise path (one exactly sampled block-diagonal system). "
+              "§5.4 does not say what the LQR is fed; it applies both noises 'to the "
+              "system' from 1 s on (Case II.(ii) text), which only (a) and (b) give the "
+              "LQR's loop", "pipeline.stochastic.lqr_measured_loop, "
+              "pipeline.stochastic.common_noise")
 
 case2 = []
 for x in UPFC:

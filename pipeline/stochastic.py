@@ -11,7 +11,10 @@ noisy result is reproducible bit for bit from its recorded seed.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import block_diag, expm
+
+__all__ = ["discretize", "noise_factor", "simulate", "steady_state_error",
+           "lqr_measured_loop", "common_noise"]
 
 
 def discretize(F, G, W, h):
@@ -90,3 +93,33 @@ def steady_state_error(t, y, window):
     """Ess: RMS of ``y`` over the last ``window`` seconds (its final value is 0)."""
     tail = t >= t[-1] - window
     return np.sqrt(np.mean(np.asarray(y)[tail] ** 2, axis=0))
+
+
+def lqr_measured_loop(A, B, G, K, E):
+    """An LQR fed a measured state ``x + E v`` instead of the true one.
+
+    Plant ``dx = A x + B u + G w``, control ``u = −K (x + E v)``, so
+    ``dx = (A − BK) x + G w − BKE v``. ``E`` maps the measurement noise ``v`` onto the
+    states it corrupts (the identity: every state measured; ``Cᵀ``: only the measured
+    output's state, as the Kalman filter sees it).
+
+    Returns
+    -------
+    F : ndarray (n x n)
+    N : ndarray (n x (q + p))
+        Input matrix of the stacked noise ``[w; v]``.
+    """
+    A, B, G, K, E = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, G, K, E))
+    return A - B @ K, np.hstack([G, -B @ K @ E])
+
+
+def common_noise(*loops):
+    """Several loops ``(F_i, N_i)`` driven by one and the same noise: block-diagonal F,
+    stacked N. Sampled with :func:`discretize`, every realization then drives all loops
+    alike (common random numbers), so a comparison between them is paired, seed by seed.
+    """
+    Fs = [np.atleast_2d(F) for F, _ in loops]
+    Ns = [np.atleast_2d(N) for _, N in loops]
+    if len({N.shape[1] for N in Ns}) != 1:
+        raise ValueError("common_noise: every loop needs the same noise inputs")
+    return block_diag(*Fs), np.vstack(Ns)
