@@ -139,10 +139,16 @@ printed_loops = {**{("I.i", x): model.A - model.input_column(x) @ printed_matrix
                  **{("I.ii", x): model.A - coord_B[x] @ printed_matrix(
                         printed[f"5.2/{COORD_GAIN[x]}"]) for x in UPFC}}
 FROM_PRINTED = "from the printed gains"
+from_printed_counts = []
 for (a, b), label in PAIR_LABEL.items():
+    alt = switching_matrix(printed_loops[("I.i", a)], printed_loops[("I.i", b)], C)[0]
     ledger.compare_matrix(printed[f"S/I.i/{label}"], S[("I.i", a, b)], f"S {a}/{b}",
-                          alternatives=[(FROM_PRINTED, switching_matrix(
-                              printed_loops[("I.i", a)], printed_loops[("I.i", b)], C)[0])])
+                          alternatives=[(FROM_PRINTED, alt)])
+    from_printed_counts.append({"item": f"S/I.i/{label}",
+                                "ours": count_reproduced(printed[f"S/I.i/{label}"],
+                                                         S[("I.i", a, b)])["reproduced"],
+                                FROM_PRINTED: count_reproduced(printed[f"S/I.i/{label}"],
+                                                               alt)["reproduced"], "of": 16})
 # The two unlabelled matrices: which switched pair (either case, either order) are they?
 candidates = {(case, a, b): S[(case, a, b)] for case, a, b in S}
 candidates.update({(case, b, a): switching_matrix(loops[(case, b)], loops[(case, a)], C)[0]
@@ -160,11 +166,19 @@ for name in ("S/unlabelled-1", "S/unlabelled-2"):
     best = hunt[hunt.matrix == name].sort_values(["reproduced", "worst diff/tol"],
                                                  ascending=[False, True]).iloc[0]
     key = (best["case"], best["master"], best["alternate"])
+    alt = switching_matrix(printed_loops[(key[0], key[1])], printed_loops[(key[0], key[2])],
+                           C)[0]
     ledger.compare_matrix(printed[name], candidates[key],
                        f"best candidate: case {key[0]}, {key[1]} / {key[2]}",
-                       alternatives=[(FROM_PRINTED, switching_matrix(
-                           printed_loops[(key[0], key[1])], printed_loops[(key[0], key[2])],
-                           C)[0])])
+                       alternatives=[(FROM_PRINTED, alt)])
+    from_printed_counts.append({"item": name,
+                                "ours": count_reproduced(printed[name], candidates[key])["reproduced"],
+                                FROM_PRINTED: count_reproduced(printed[name], alt)["reproduced"],
+                                "of": 16})
+art.add_table("S_from_printed_gains", pd.DataFrame(from_printed_counts),
+              "Switching matrices: printed entries reproduced by ours and by the same "
+              "computation from the gains as printed (4 decimals)",
+              "pipeline.switching.switching_matrix")
 
 single = {key: single_response(key, A, C, X0, T_END) for key, A in loops.items()}
 switched = switched_responses({(case, a, b): (loops[(case, a)], loops[(case, b)],

@@ -22,13 +22,15 @@
 # %%
 import pandas as pd
 
-from pipeline import figures, metrics
+import numpy as np
+
+from pipeline import figures, implied, metrics
 from pipeline.chapter import ChapterRun
 from pipeline.compare import count_reproduced, parse_printed
 from pipeline.design import multistage_weights
 from pipeline.study import (Gain, Lqr, Multistage, design_loop, single_response,
                             switched_responses)
-from pipeline.switching import switching_matrix
+from pipeline.switching import output_gramian, switching_matrix
 
 run = ChapterRun("chapter7", "Chapter 7 — multi-LQR designs and switching between them",
                  model_file="data/models/chapter7.toml",
@@ -161,6 +163,7 @@ for case, (load, k1, k2) in CASES.items():
 printed_loops = {(e["load"], e["design"]): design_loop(
                      models[e["load"]], INPUT, Gain([[parse_printed(v)[0] for v in e["printed"]]]))
                  for e in run.printed_list("gains")}
+from_printed_counts = []
 for entry in run.printed_list("switching_matrices"):
     case = PRINTED_CASE[entry["case"]]
     load, k1, k2 = CASES[case]
@@ -170,6 +173,14 @@ for entry in run.printed_list("switching_matrices"):
     ledger.compare_matrix(entry, switching[(case, entry["output"])],
                        f"S({entry['output']}) case {case}",
                        alternatives=[("from the printed gains", from_printed)])
+    from_printed_counts.append({"item": entry["id"], "ours": count_reproduced(
+        entry, switching[(case, entry["output"])])["reproduced"],
+        "from the printed gains": count_reproduced(entry, from_printed)["reproduced"],
+        "of": 16})
+art.add_table("S_from_printed_gains", pd.DataFrame(from_printed_counts),
+              "§7.3 switching matrices: printed entries reproduced by ours and by the same "
+              "computation from the gains as printed (4 decimals)",
+              "pipeline.switching.switching_matrix")
 # Which pair did the thesis use? Count the printed entries each candidate reproduces.
 candidates = {1: [("bryson / multistage", "light", "multistage"),
                   ("bryson / boudarel", "light", "boudarel")],
@@ -188,6 +199,73 @@ for entry in run.printed_list("switching_matrices"):
 art.add_table("switching_pair_evidence", pd.DataFrame(evidence),
               "Printed S entries reproduced by each candidate pair (A1 = Bryson), from our "
               "gains and from the printed gains", "pipeline.switching.switching_matrix")
+# Cases I and III do not reproduce, even from the printed gains. Search wider: every ordered
+# pair of printed gains (any design, any load) closed around each load's plant, either
+# output row, and two conventions for T0 (ours, A1ᵀT0 + T0A1 = −CᵀC, and MATLAB's
+# lyap(A1, CᵀC), A1T0 + T0A1ᵀ = −CᵀC, a common slip). The best 5 per printed matrix are kept.
+def switching_conventions(A1, A2, C):
+    T_ours = output_gramian(A1, C)
+    T_lyap = output_gramian(A1.T, C)        # the transposed equation
+    return {"ours": -(A2.T @ T_ours + T_ours @ A2 + C.T @ C),
+            "lyap(A1, C'C)": -(A2.T @ T_lyap + T_lyap @ A2 + C.T @ C),
+            "sign flipped": A2.T @ T_ours + T_ours @ A2 + C.T @ C}
+
+
+gain_keys = sorted(printed_loops)
+search = []
+for entry in run.printed_list("switching_matrices"):
+    found = []
+    for plant in LOADS:
+        B = models[plant].input_column(INPUT)
+        for g1 in gain_keys:
+            A1 = models[plant].A - B @ printed_loops[g1].K
+            if not np.all(np.linalg.eigvals(A1).real < 0):
+                continue
+            for g2 in gain_keys:
+                if g2 == g1:
+                    continue
+                A2 = models[plant].A - B @ printed_loops[g2].K
+                for out in EXPERIMENTS:
+                    for conv, S in switching_conventions(A1, A2, models[plant].output_row(out)).items():
+                        found.append({"matrix": entry["id"], "plant": plant,
+                                      "A1 gain": "/".join(g1), "A2 gain": "/".join(g2),
+                                      "output": out, "T0 convention": conv,
+                                      **count_reproduced(entry, (S + S.T) / 2)})
+    found.sort(key=lambda r: (-r["reproduced"], r["worst diff/tol"]))
+    search.extend(found[:5])
+art.add_table("switching_search_7_3", pd.DataFrame(search),
+              "Printed S of §7.3 against every ordered pair of printed gains on every load's "
+              "plant, both output rows, three T0 conventions: the best 5 per matrix",
+              "pipeline.switching.output_gramian")
+
+# What gain change does each printed S imply? With A2 = A1 − BΔK, S = T0BΔK + ΔKᵀBᵀT0
+# (rank 2): least squares over the 16 printed entries gives ΔK, and the residual says
+# whether the print has Algorithm II's structure with that master.
+implied_rows = []
+for entry in run.printed_list("switching_matrices"):
+    load = entry["load"]
+    P = [[parse_printed(v)[0] for v in r] for r in entry["printed"]]
+    tol = [[parse_printed(v)[1] for v in r] for r in entry["printed"]]
+    for master in DESIGNS:
+        A1 = printed_loops[(load, master)].A_cl
+        fit = implied.implied_gain_change(P, output_gramian(A1, models[load].output_row(
+            entry["output"])), models[load].input_column(INPUT), tol)
+        K2 = printed_loops[(load, master)].K[0] + fit.dK[0]
+        nearest = min(((name, float(np.abs(K2 - printed_loops[(load, name)].K[0]).max()))
+                       for name in DESIGNS if name != master), key=lambda r: r[1])
+        implied_rows.append({"matrix": entry["id"], "load": load, "A1 (printed gain)": master,
+                             **{f"K2 k{j + 1}": v for j, v in enumerate(K2)},
+                             "residual": fit.residual,
+                             **count_reproduced(entry, fit.fitted),
+                             "nearest printed K2": nearest[0],
+                             "max |K2 - nearest|": nearest[1]})
+implied_table = pd.DataFrame(implied_rows)
+art.add_table("implied_alternate_gain_7_3", implied_table,
+              "The alternate gain K2 each printed S implies for a given master A1 (printed "
+              "gain at the case's load): ΔK by least squares on S = T0BΔK + ΔKᵀBᵀT0; "
+              "'reproduced' counts the printed entries the fitted S reproduces",
+              "pipeline.implied.implied_gain_change")
+
 art.add_table("switching_matrices_7_3", pd.DataFrame(
     [{"case": case, "output": out, "row": i + 1,
       **{f"c{j + 1}": S[i, j] for j in range(S.shape[1])}}

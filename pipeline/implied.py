@@ -43,7 +43,7 @@ class ImpliedGain:
     residual: float
 
 
-def implied_gain_change(S, T0, B):
+def implied_gain_change(S, T0, B, tol=None):
     """The gain change ``dK`` a switching matrix implies, given the master's Gramian.
 
     Parameters
@@ -54,6 +54,9 @@ def implied_gain_change(S, T0, B):
         Output Gramian of the master loop A1 (``pipeline.switching.output_gramian``).
     B : array_like (n, m)
         Input matrix through which the two loops differ.
+    tol : array_like (n, n), optional
+        Each entry's printed precision: the fit then minimizes ``Σ ((fitted − S) / tol)²``,
+        so an entry printed to 4 decimals counts as much as one printed to 1.
 
     Returns
     -------
@@ -61,6 +64,7 @@ def implied_gain_change(S, T0, B):
         Least-squares ``dK`` over all n² entries of S.
     """
     S, T0, B = np.asarray(S, float), np.asarray(T0, float), np.atleast_2d(B)
+    w = 1.0 / np.broadcast_to(np.asarray(1.0 if tol is None else tol, float), S.shape).ravel()
     n, m = B.shape
     U = T0 @ B                                        # S = U dK + dKᵀ Uᵀ
     design = np.empty((n * n, m * n))
@@ -69,7 +73,7 @@ def implied_gain_change(S, T0, B):
             E = np.zeros((m, n))
             E[a, k] = 1.0
             design[:, a * n + k] = (U @ E + E.T @ U.T).ravel()
-    coef = np.linalg.lstsq(design, S.ravel(), rcond=None)[0]
+    coef = np.linalg.lstsq(design * w[:, None], S.ravel() * w, rcond=None)[0]
     dK = coef.reshape(m, n)
     fitted = U @ dK + dK.T @ U.T
     return ImpliedGain(dK, fitted, float(np.abs(fitted - S).max()))
