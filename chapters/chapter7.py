@@ -246,14 +246,16 @@ for entry in run.printed_list("switching_matrices"):
     load = entry["load"]
     P = [[parse_printed(v)[0] for v in r] for r in entry["printed"]]
     tol = [[parse_printed(v)[1] for v in r] for r in entry["printed"]]
-    for master in DESIGNS:
+    for master, weighting in ((m, w) for m in DESIGNS for w in ("printed precision", "none")):
         A1 = printed_loops[(load, master)].A_cl
         fit = implied.implied_gain_change(P, output_gramian(A1, models[load].output_row(
-            entry["output"])), models[load].input_column(INPUT), tol)
+            entry["output"])), models[load].input_column(INPUT),
+            tol if weighting == "printed precision" else None)
         K2 = printed_loops[(load, master)].K[0] + fit.dK[0]
         nearest = min(((name, float(np.abs(K2 - printed_loops[(load, name)].K[0]).max()))
                        for name in DESIGNS if name != master), key=lambda r: r[1])
         implied_rows.append({"matrix": entry["id"], "load": load, "A1 (printed gain)": master,
+                             "weights": weighting,
                              **{f"K2 k{j + 1}": v for j, v in enumerate(K2)},
                              "residual": fit.residual,
                              **count_reproduced(entry, fit.fitted),
@@ -262,7 +264,8 @@ for entry in run.printed_list("switching_matrices"):
 implied_table = pd.DataFrame(implied_rows)
 art.add_table("implied_alternate_gain_7_3", implied_table,
               "The alternate gain K2 each printed S implies for a given master A1 (printed "
-              "gain at the case's load): ΔK by least squares on S = T0BΔK + ΔKᵀBᵀT0; "
+              "gain at the case's load): ΔK by least squares on S = T0BΔK + ΔKᵀBᵀT0, each "
+              "entry weighted by 1/its printed precision or unweighted; "
               "'reproduced' counts the printed entries the fitted S reproduces",
               "pipeline.implied.implied_gain_change")
 
