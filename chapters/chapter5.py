@@ -209,25 +209,9 @@ for a, b in PAIRS:
         ledger.not_printed(f"T5.4/{a}/{b}/{q}", "Ch. 5, Table 5.4 (cells lost)", q,
                         switched[("I.i", a, b)].metrics[q])
 
-# Table 5.5, printed in full: coordinated designs and switched pairs of Case I.(ii).
-fixed = {(a, b): simulate_fixed_step(loops[("I.ii", a)], loops[("I.ii", b)],
-                                     S[("I.ii", a, b)], C, X0, T_END, 1e-3) for a, b in PAIRS}
-for e in run.printed_list("tables"):
-    if e["table"] != "5.5":
-        continue
-    q = {"Mp": "Mp", "Ts": "Ts2", "J": "J"}[e["quantity"]]
-    names = e["row"].replace("δ", "delta").replace("Coordinated ", "").replace("Switch ", "")
-    parts = [p.strip().replace("PSS+", "") for p in names.split("/")]
-    if len(parts) == 1:
-        row = ledger.cell_row(e, single[("I.ii", parts[0])].metrics[q])
-    else:
-        a, b = parts
-        row = ledger.cell_row(e, switched[("I.ii", a, b)].metrics[q])
-        if row["verdict"] != "reproduced":
-            hit = q == "J" and ledger.cell_row(e, fixed[(a, b)].J)["verdict"] == "reproduced"
-            row["note"] = (f"reproduced by a 1 ms fixed-step run ({fixed[(a, b)].J:.6g})" if hit
-                           else "not reproduced under the readings of table5_5_readings")
-    ledger.add(row)
+# Table 5.5, printed in full: coordinated designs and switched pairs of Case I.(ii); its
+# comparison rows follow the readings below.
+
 
 def block_loops(a, b):
     """Table 5.3's reading: Kα = [KPSS; K_α; 0], Kβ = [KPSS; 0; K_β] on B = [B_PSS B_α B_β]."""
@@ -288,6 +272,24 @@ for reading, how in T55_READINGS.items():
         readings.append({"pair": f"PSS+{a} / PSS+{b}", "reading": reading,
                          **{q: m[q] for q in ("Mp", "Ts2", "Ts5", "J")}, **ok})
 readings = pd.DataFrame(readings)
+# The comparison rows: ours; a switched cell that a reading reproduces says which.
+for e in run.printed_list("tables"):
+    if e["table"] != "5.5":
+        continue
+    q = {"Mp": "Mp", "Ts": "Ts2", "J": "J"}[e["quantity"]]
+    names = e["row"].replace("δ", "delta").replace("Coordinated ", "").replace("Switch ", "")
+    parts = [p.strip().replace("PSS+", "") for p in names.split("/")]
+    if len(parts) == 1:
+        row = ledger.cell_row(e, single[("I.ii", parts[0])].metrics[q])
+    else:
+        a, b = parts
+        row = ledger.cell_row(e, switched[("I.ii", a, b)].metrics[q])
+        if row["verdict"] != "reproduced":
+            mine = readings[readings.pair == f"PSS+{a} / PSS+{b}"]
+            hits = [f"reproduced {r.reading} ({getattr(r, q):.6g})" for r in mine.itertuples()
+                    if getattr(r, f"{q}_ok")]
+            row["note"] = "; ".join(hits) or "not reproduced under any reading of table5_5_readings"
+    ledger.add(row)
 art.add_table("table5_5_readings", readings,
               "Table 5.5 switched rows under the readings tried; *_ok: the printed cell "
               "(Mp, Ts against Ts2 and Ts5, J) is reproduced under that reading (printed "
