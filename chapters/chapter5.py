@@ -29,7 +29,7 @@ from pipeline.design import kalman_gain, lqg_loop, lqr_gain
 from pipeline.simulate import simulate_fixed_step
 from pipeline.compare import count_reproduced, parse_printed
 from pipeline.study import Lqr, design_loop, grid, single_response, switched_responses
-from pipeline.switching import switching_matrix
+from pipeline.switching import output_gramian, switching_matrix
 
 run = ChapterRun("chapter5", "Chapter 5 — switching between UPFC inputs, and LQG under noise",
                  model_file="data/models/chapter5.toml",
@@ -232,9 +232,9 @@ def measured(t, y, J):
             "Ts5": metrics.settling_time(t, y, 0.05), "J": J}
 
 
-def exact(A1, A2, x0=X0, t_end=T_END):
-    return switched_responses({("r",): (A1, A2, switching_matrix(A1, A2, C)[0], C, x0,
-                                         t_end)})[("r",)].metrics
+def exact(A1, A2, x0=X0, t_end=T_END, law=None):
+    law = switching_matrix(A1, A2, C)[0] if law is None else law
+    return switched_responses({("r",): (A1, A2, law, C, x0, t_end)})[("r",)].metrics
 
 
 def stepped(A1, A2, h):
@@ -244,18 +244,25 @@ def stepped(A1, A2, h):
 
 case_i_loops = {x: loops[("I.i", x)] for x in UPFC}
 T55_READINGS = {
-    "coordinated gains Ka-Kd, exact (ours)": lambda a, b: switched[("I.ii", a, b)].metrics,
+    "coordinated gains Ka-Kd, exact": lambda a, b: switched[("I.ii", a, b)].metrics,
     "coordinated, master and alternate swapped": lambda a, b: exact(loops[("I.ii", b)],
                                                                      loops[("I.ii", a)]),
     "coordinated, from the printed Ka-Kd": lambda a, b: exact(printed_loops[("I.ii", a)],
                                                                printed_loops[("I.ii", b)]),
-    **{f"coordinated, fixed step {h * 1e3:g} ms": (lambda h: lambda a, b: stepped(
+    **{f"coordinated gains, fixed step {h * 1e3:g} ms": (lambda h: lambda a, b: stepped(
         loops[("I.ii", a)], loops[("I.ii", b)], h))(h) for h in (1e-3, 1e-2, 5e-2, 1e-1)},
     "coordinated, x(0) = [1 0 0 0]'": lambda a, b: exact(loops[("I.ii", a)],
                                                          loops[("I.ii", b)],
                                                          x0=np.array([1.0, 0, 0, 0])),
     "coordinated, horizon 10 s": lambda a, b: exact(loops[("I.ii", a)], loops[("I.ii", b)],
                                                     t_end=10.0),
+    "coordinated, law from the Δδ row (C = [1 0 0 0])": lambda a, b: exact(
+        loops[("I.ii", a)], loops[("I.ii", b)],
+        law=switching_matrix(loops[("I.ii", a)], loops[("I.ii", b)],
+                             model.output_row("d_delta"))[0]),
+    "coordinated, min-switching on the loops' own costs x'T1x vs x'T2x": lambda a, b: exact(
+        loops[("I.ii", a)], loops[("I.ii", b)],
+        law=output_gramian(loops[("I.ii", a)], C) - output_gramian(loops[("I.ii", b)], C)),
     "individual-gain blocks (Table 5.3), exact": lambda a, b: blocks_runs[("blocks", a, b)].metrics,
     "individual-gain blocks, swapped": lambda a, b: exact(*blocks[(a, b)][::-1]),
     "Case I.(i) loops (no PSS), exact": lambda a, b: switched[("I.i", a, b)].metrics,

@@ -93,7 +93,7 @@ def test_lqg_vs_lqr_readings_table(runs):
 def test_table5_5_readings_name_every_reading_for_every_pair(runs):
     t = pd.read_csv(runs / "chapter5/tables/table5_5_readings.csv")
     assert t.groupby("reading").size().eq(4).all() and t.reading.nunique() >= 10
-    ours = t[t.reading == "coordinated gains Ka-Kd, exact (ours)"]
+    ours = t[t.reading == "coordinated gains Ka-Kd, exact"]
     assert not ours.J_ok.any()                  # the finding: no switched J reproduces
 
 
