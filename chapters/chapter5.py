@@ -408,9 +408,11 @@ art.add_table("lqg_vs_lqr_readings", pd.DataFrame(lqg_vs_lqr),
               f"LQR feeds back. J = ∫₀^{T_NOISE:g} Δω² dt of the true Δω (trapezoid, "
               f"{H_NOISE:g} s grid), mean over seeds {SEEDS[0]}–{SEEDS[-1]}; LQR and LQG "
               "share each seed's noise path (one exactly sampled block-diagonal system). "
-              "§5.4 does not say what the LQR is fed; it applies both noises 'to the "
-              "system' from 1 s on (Case II.(ii) text), which only (a) and (b) give the "
-              "LQR's loop", "pipeline.stochastic.lqr_measured_loop, "
+              "§5.4 does not say what the LQR is fed. It applies both noises 'to the "
+              "system' from 1 s on and has the Kalman filter 'reject the state & output "
+              "noises', and its V = 0.1·CCᵀ is one channel, the measured Δω: of these "
+              "readings only (b) uses the measurement noise the text defines; (a) needs "
+              "noise on states the text never measures, (0) leaves V out of the LQR loop", "pipeline.stochastic.lqr_measured_loop, "
               "pipeline.stochastic.common_noise")
 
 case2 = []
