@@ -115,10 +115,11 @@ def test_case_III_prints_imply_one_unprinted_alternate_gain(runs):
 
 
 @pytest.mark.parametrize("chapter", ["chapter5", "chapter7"])
-def test_every_differing_item_has_a_differs_note(runs, chapter):
+def test_every_differing_item_has_a_note_of_its_cause_or_what_was_tried(runs, chapter):
     cmp = pd.read_csv(runs / chapter / "comparison.csv")
     items = set(cmp.loc[cmp.verdict == "differs", "id"].str.replace(r"\[.*$", "", regex=True))
     doc = tomllib.loads((ROOT / f"data/thesis/{chapter}.toml").read_text())
     noted = {e["id"] for v in doc.values() if isinstance(v, list)
-             for e in v if isinstance(e, dict) and e.get("differs_note")}
+             for e in v if isinstance(e, dict)
+             and (e.get("differs_note") or e.get("unexplained_note"))}
     assert items and items <= noted, sorted(items - noted)
