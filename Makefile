@@ -32,7 +32,8 @@ $(PEERS): $(STAMP)
 $(CHAPTERS): %: reports/%/report.html
 
 # One rule for every chapter: its script, its model and printed-value files, the library.
-reports/%/report.html: $(STAMP) $(LIB) chapters/%.py data/models/%.toml data/thesis/%.toml
+reports/%/report.html: $(STAMP) $(LIB) chapters/%.py data/models/%.toml data/thesis/%.toml \
+		data/thesis/claims.toml
 	@printf '[%s/%s] %s\n' "$$(echo $(CHAPTERS) | tr ' ' '\n' | grep -n '^$*$$' | cut -d: -f1)" \
 		"$(words $(CHAPTERS))" "$*"
 	$(PY) -m pipeline $*
@@ -47,7 +48,8 @@ test: $(STAMP) $(PEERS)
 # Refresh the committed golden tables from a fresh run (review the diff before committing).
 golden: $(CHAPTERS)
 	for c in $(CHAPTERS); do mkdir -p tests/golden/$$c && \
-		cp reports/$$c/comparison.csv reports/$$c/tables/*.csv tests/golden/$$c/; done
+		cp reports/$$c/comparison.csv reports/$$c/claims.csv reports/$$c/tables/*.csv \
+		tests/golden/$$c/; done
 
 # Each chapter as an executed notebook (jupytext), for people who work in Jupyter.
 # Their outputs go to notebooks/reports/ (PIPELINE_REPORTS), never into reports/.

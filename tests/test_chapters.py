@@ -39,6 +39,11 @@ CHAPTERS = {
                    "table5_5_readings.csv": ["pair", "reading"],
                    "table5_6_lqr_vs_lqg.csv": ["input", "controller"],
                    "table5_7_switched_lqg.csv": ["input", "controller"],
+                   "lqg_vs_lqr_readings.csv": ["reading", "input"],
+                   "table5_5_readings_summary.csv": ["reading"],
+                   "table5_5_coordinated_readings.csv": ["row", "gains"],
+                   "S_from_printed_gains.csv": ["item"],
+                   "kdeltaE_readings.csv": ["reading"],
                    "switching_events.csv": ["experiment"]},
         "figures": 6, "states": 16, "sigmas": 8, "min_reproduced": 150,
         "points": {"/I.ii/mB/mE/states": 3001, "/noise/deltaB/LQG": 1001},
@@ -63,7 +68,12 @@ CHAPTERS = {
                    "switching_matrices_7_3.csv": ["case", "output", "row"],
                    "mp_ts_j_7_5-7_13.csv": ["case", "output", "system"],
                    "switching_events.csv": ["experiment"],
-                   "switching_pair_evidence.csv": ["matrix", "pair", "gains"]},
+                   "switching_pair_evidence.csv": ["matrix", "pair", "gains"],
+                   "S_from_printed_gains.csv": ["item"],
+                   "implied_alternate_gain_7_3.csv": ["matrix", "load", "A1 (printed gain)",
+                                                      "weights"],
+                   "switching_search_7_3.csv": ["matrix", "plant", "A1 gain", "A2 gain",
+                                                "output", "T0 convention"]},
         "figures": 14, "states": 26, "sigmas": 8, "min_reproduced": 60,
         "points": {"/switched/caseIII/d_omega/states": 3001},
         "entities": ["/switched/caseI/d_delta/sigma", "/designs/heavy/boudarel/d_omega/states",
@@ -71,8 +81,12 @@ CHAPTERS = {
         "printed": {r"7\.2/": 36, r"S_d[dw]/": 6 * 16},
     },
 }
+for _spec in CHAPTERS.values():
+    _spec["tables"]["forensic_search.csv"] = ["id", "kind", "description"]
+OWN_FOLDER = ("comparison.csv", "claims.csv")     # beside the report, not in tables/
 TABLES = [(ch, name, key) for ch, spec in CHAPTERS.items()
-          for name, key in [("comparison.csv", ["id"]), *spec["tables"].items()]]
+          for name, key in [("comparison.csv", ["id"]), ("claims.csv", ["id"]),
+                            *spec["tables"].items()]]
 
 
 RERUN = ("chapter5", "chapter6")       # noisy and switched: run twice for determinism
@@ -123,8 +137,7 @@ def changes(golden, new, key):
 @pytest.mark.parametrize("chapter, name, key", TABLES)
 def test_tables_match_golden(fresh, chapter, name, key):
     golden = pd.read_csv(GOLDEN / chapter / name)
-    new = pd.read_csv(fresh[chapter] / ("comparison.csv" if name == "comparison.csv"
-                                        else f"tables/{name}"))
+    new = pd.read_csv(fresh[chapter] / (name if name in OWN_FOLDER else f"tables/{name}"))
     diff = changes(golden, new, key)
     assert diff.empty, f"{chapter}/{name} changed:\n{diff.to_string(index=False)}"
 
@@ -188,6 +201,6 @@ def test_recording_reads_back(fresh, chapter):
 @pytest.mark.parametrize("chapter", RERUN)
 def test_rerun_gives_byte_identical_tables(all_runs, chapter):
     again, first = all_runs[f"{chapter} again"], all_runs[chapter]
-    for p in [Path("comparison.csv")] + [Path("tables") / q.name
+    for p in [Path(n) for n in OWN_FOLDER] + [Path("tables") / q.name
                                          for q in (first / "tables").glob("*.csv")]:
         assert (again / p).read_bytes() == (first / p).read_bytes(), p
