@@ -22,7 +22,7 @@ def test_every_stage_of_make_all_is_listed_with_inputs_that_exist():
     names = [s.name for s in stages.STAGES]
     assert {"chapter4", "chapter5", "chapter6", "chapter7", "physics"} <= set(names)
     for s in stages.STAGES:
-        assert all(p.exists() for p in s.inputs if p.name != "claims.toml"), s.name
+        assert all(p.exists() for p in s.inputs), s.name
 
 
 def test_a_failing_stage_does_not_stop_the_others(tmp_path, capsys):
