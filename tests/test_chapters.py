@@ -23,7 +23,11 @@ CHAPTERS = {
                    "coordinated_exact_vs_fixed_step.csv": ["output", "method"],
                    "switching_events.csv": ["experiment"],
                    "performance.csv": ["study", "run"],
-                   "pss_switched_sensitivity.csv": ["law", "output", "sliding_rtol"]},
+                   "pss_switched_sensitivity.csv": ["law", "output", "sliding_rtol"],
+                   "pss_kept_pole_readings.csv": ["kept poles from"],
+                   "upfc_B_within_print.csv": ["input", "digits read as"],
+                   "hard_cases.csv": ["item"],
+                   "hard_cases_by_item.csv": ["item"]},
         "figures": 10, "states": 24, "sigmas": 10, "min_reproduced": 150,
         "points": {"/coordinated/switch/d_omega/states": 1001, "/pss/K2/d_delta/states": 301},
         "entities": ["/pss/Sw2/d_delta/sigma", "/upfc/mB/K2/states",
@@ -35,6 +39,11 @@ CHAPTERS = {
                    "table5_5_readings.csv": ["pair", "reading"],
                    "table5_6_lqr_vs_lqg.csv": ["input", "controller"],
                    "table5_7_switched_lqg.csv": ["input", "controller"],
+                   "lqg_vs_lqr_readings.csv": ["reading", "input"],
+                   "table5_5_readings_summary.csv": ["reading"],
+                   "table5_5_coordinated_readings.csv": ["row", "gains"],
+                   "S_from_printed_gains.csv": ["item"],
+                   "kdeltaE_readings.csv": ["reading"],
                    "switching_events.csv": ["experiment"]},
         "figures": 6, "states": 16, "sigmas": 8, "min_reproduced": 150,
         "points": {"/I.ii/mB/mE/states": 3001, "/noise/deltaB/LQG": 1001},
@@ -59,7 +68,12 @@ CHAPTERS = {
                    "switching_matrices_7_3.csv": ["case", "output", "row"],
                    "mp_ts_j_7_5-7_13.csv": ["case", "output", "system"],
                    "switching_events.csv": ["experiment"],
-                   "switching_pair_evidence.csv": ["matrix", "pair", "gains"]},
+                   "switching_pair_evidence.csv": ["matrix", "pair", "gains"],
+                   "S_from_printed_gains.csv": ["item"],
+                   "implied_alternate_gain_7_3.csv": ["matrix", "load", "A1 (printed gain)",
+                                                      "weights"],
+                   "switching_search_7_3.csv": ["matrix", "plant", "A1 gain", "A2 gain",
+                                                "output", "T0 convention"]},
         "figures": 14, "states": 26, "sigmas": 8, "min_reproduced": 60,
         "points": {"/switched/caseIII/d_omega/states": 3001},
         "entities": ["/switched/caseI/d_delta/sigma", "/designs/heavy/boudarel/d_omega/states",
@@ -67,21 +81,40 @@ CHAPTERS = {
         "printed": {r"7\.2/": 36, r"S_d[dw]/": 6 * 16},
     },
 }
+for _spec in CHAPTERS.values():
+    _spec["tables"]["forensic_search.csv"] = ["id", "kind", "description"]
+OWN_FOLDER = ("comparison.csv", "claims.csv")     # beside the report, not in tables/
 TABLES = [(ch, name, key) for ch, spec in CHAPTERS.items()
-          for name, key in [("comparison.csv", ["id"]), *spec["tables"].items()]]
+          for name, key in [("comparison.csv", ["id"]), ("claims.csv", ["id"]),
+                            *spec["tables"].items()]]
 
 
-def run_chapter(chapter, out):
-    proc = subprocess.run([sys.executable, "-m", "pipeline", chapter, "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    return out
+RERUN = ("chapter5", "chapter6")       # noisy and switched: run twice for determinism
+
+
+def run_chapters(runs):
+    """``{name: (chapter, out)}`` → every run at once (the chapters use both cores in
+    turns; together they keep them busy), each checked for a clean exit."""
+    procs = {name: subprocess.Popen([sys.executable, "-m", "pipeline", chapter, "--out",
+                                     str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True, cwd=ROOT)
+             for name, (chapter, out) in runs.items()}
+    for name, proc in procs.items():
+        _, err = proc.communicate()
+        assert proc.returncode == 0, f"{name}: {err}"
+    return {name: out for name, (_, out) in runs.items()}
 
 
 @pytest.fixture(scope="module")
-def fresh(tmp_path_factory):
+def all_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("chapters")
-    return {ch: run_chapter(ch, base / ch) for ch in CHAPTERS}
+    return run_chapters({**{ch: (ch, base / ch) for ch in CHAPTERS},
+                         **{f"{ch} again": (ch, base / f"{ch}-again") for ch in RERUN}})
+
+
+@pytest.fixture(scope="module")
+def fresh(all_runs):
+    return {ch: all_runs[ch] for ch in CHAPTERS}
 
 
 def changes(golden, new, key):
@@ -104,8 +137,7 @@ def changes(golden, new, key):
 @pytest.mark.parametrize("chapter, name, key", TABLES)
 def test_tables_match_golden(fresh, chapter, name, key):
     golden = pd.read_csv(GOLDEN / chapter / name)
-    new = pd.read_csv(fresh[chapter] / ("comparison.csv" if name == "comparison.csv"
-                                        else f"tables/{name}"))
+    new = pd.read_csv(fresh[chapter] / (name if name in OWN_FOLDER else f"tables/{name}"))
     diff = changes(golden, new, key)
     assert diff.empty, f"{chapter}/{name} changed:\n{diff.to_string(index=False)}"
 
@@ -166,10 +198,9 @@ def test_recording_reads_back(fresh, chapter):
     assert verify.returncode == 0, verify.stderr
 
 
-@pytest.mark.parametrize("chapter", ["chapter5", "chapter6"])   # noisy and switched
-def test_rerun_gives_byte_identical_tables(fresh, tmp_path, chapter):
-    again = run_chapter(chapter, tmp_path / "again")
-    first = fresh[chapter]
-    for p in [Path("comparison.csv")] + [Path("tables") / q.name
+@pytest.mark.parametrize("chapter", RERUN)
+def test_rerun_gives_byte_identical_tables(all_runs, chapter):
+    again, first = all_runs[f"{chapter} again"], all_runs[chapter]
+    for p in [Path(n) for n in OWN_FOLDER] + [Path("tables") / q.name
                                          for q in (first / "tables").glob("*.csv")]:
         assert (again / p).read_bytes() == (first / p).read_bytes(), p
