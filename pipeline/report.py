@@ -232,6 +232,14 @@ def _is_vector(p):
     return isinstance(p, list) and all(isinstance(v, str) for v in p)
 
 
+def _is_number(text):
+    try:
+        compare.parse_printed(text)
+    except compare.DataError:
+        return False
+    return True
+
+
 def _is_matrix(p):
     return isinstance(p, list) and p and all(_is_vector(r) for r in p) and \
         all(isinstance(r, list) for r in p)
@@ -307,9 +315,10 @@ def _vector_grid(entry, rows, grids):
     """A vector joins the grid before it when it shares the id prefix and length."""
     id = entry["id"]
     prefix, _, last = id.rpartition("/")
-    lists = [("printed", entry["printed"])] + [
+    lists = [("printed", entry["printed"])] + [     # a second printed list, e.g. ``imag``
         (k, v) for k, v in entry.items()
-        if k != "printed" and _is_vector(v) and len(v) == len(entry["printed"])]
+        if k != "printed" and _is_vector(v) and len(v) == len(entry["printed"])
+        and all(_is_number(x) for x in v)]
     variants = []      # every printed list, so the item shows whole (uncompared ones grey)
     for k, values in lists:
         names = [id, f"{id}/real"] if k == "printed" else [f"{id}/{k}"]
@@ -438,18 +447,16 @@ def _cell_notes(grid):
             where = f"{ri}[{cj}]"
         else:
             where = f"{ri} / {cj}"
-        texts = []
         reading = _reading(r)
-        if reading:
-            value = f" ({fmt(reading[1])})" if not _blank(reading[1]) else ""
-            texts.append(f"† reproduced under the reading “{reading[0]}”{value}")
+        if reading:           # one line per reading, each cell with the value it gives
+            value = f" = {fmt(reading[1])}" if not _blank(reading[1]) else ""
+            notes.setdefault(f"† reproduced under the reading “{reading[0]}”",
+                             []).append(where + value)
         if not _blank(r.get("note")):
-            texts.append(("‡ " if _mark(r) == "‡" else "") + str(r["note"]))
-        for t in texts:
-            notes.setdefault(t, []).append(where)
+            notes.setdefault(str(r["note"]), []).append(where)
     compared = sum(1 for c in grid.cells.values() if c.row)
-    return [(["every entry"] if len(cells) == compared > 1 else cells, text)
-            for text, cells in notes.items()]
+    return [(["every entry"] if len(cells) == compared > 1 and not text.startswith("†")
+             else cells, text) for text, cells in notes.items()]
 
 
 def _grid_html(grid):
