@@ -39,7 +39,8 @@ reports/%/report.html: $(STAMP) $(LIB) chapters/%.py data/models/%.toml data/the
 	$(PY) -m pipeline $*
 
 reports/index.html: $(STAMP) $(LIB) chapters/index.py $(CHAPTERS:%=reports/%/report.html)
-	@echo "[index] reports/index.html"
+	@echo "[index] reports/conclusions/claims.csv, reports/index.html"
+	$(PY) -m pipeline conclusions
 	$(PY) -m pipeline index
 
 test: $(STAMP) $(PEERS)

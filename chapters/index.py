@@ -67,9 +67,22 @@ def chapter_title(reports, chapter):
 
 
 def read_claims(reports):
-    """``{chapter: claims DataFrame}`` of the chapters that wrote a claims.csv."""
-    return {ch: pd.read_csv(p) for ch in CHAPTERS
+    """``{chapter: claims DataFrame}`` of the chapters (and the conclusions, written by
+    ``python -m pipeline conclusions``) that wrote a claims.csv."""
+    return {ch: pd.read_csv(p) for ch in (*CHAPTERS, "conclusions")
             if (p := reports / ch / "claims.csv").exists()}
+
+
+def conclusions(report, claims):
+    """The thesis's overall conclusions, tested on every chapter's tables."""
+    if "conclusions" not in claims:
+        return
+    report.section("The thesis's conclusions")
+    c = claims["conclusions"]
+    report.text("Claims of §8.1 and the abstract, each tested on the chapters' tables "
+                "(`python -m pipeline conclusions`, `pipeline.claims`; all: "
+                "[conclusions/claims.csv](conclusions/claims.csv)).")
+    report.claims(c, link_prefix="", brief=True)
 
 
 def main_findings(report, reports, comparisons, claims, studies):
@@ -133,6 +146,7 @@ def build(reports):
     report.text("Every number the thesis prints, compared with what we compute from its own "
                 "models, and its claims tested on our tables (made by `chapters/index.py`).")
     main_findings(report, reports, comparisons, claims, studies)
+    conclusions(report, claims)
     beyond_the_thesis(report, reports)
 
     report.section("Scoreboard")

@@ -1072,6 +1072,21 @@ def _read_csv(path):
         raise DataError(path, "", f"cannot read as CSV ({type(exc).__name__})") from None
 
 
+def collect_conclusions(report_dir, claims=None):
+    """The claims of the thesis's conclusions, tested on every chapter's tables read from
+    ``<report_dir>/chapterN/`` (evidence links relative to ``report_dir``)."""
+    report_dir = Path(report_dir)
+    claims = load_claims() if claims is None else claims
+    everything = {}
+    for ch in CHAPTERS:
+        folder = report_dir / ch
+        everything.update({f"{ch}/{p.stem}": _read_csv(p)
+                           for p in sorted((folder / "tables").glob("*.csv"))})
+        if (folder / "comparison.csv").is_file():
+            everything[f"{ch}/comparison"] = _read_csv(folder / "comparison.csv")
+    return evaluate(CONCLUSIONS, everything, claims=claims)
+
+
 def collect(report_dir, claims=None):
     """Read ``<report_dir>/chapterN/tables/*.csv`` and ``comparison.csv`` from disk and
     test every claim; evidence links are relative to ``report_dir``.

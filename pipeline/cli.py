@@ -63,6 +63,8 @@ def _parser():
     physics = sub.add_parser("physics", help="machine data to the thesis's models, and its "
                                              "designs through a fault (reports/physics)")
     physics.add_argument("--out", help="output folder (default reports/physics)")
+    sub.add_parser("conclusions", help="the claims of the thesis's conclusions, tested on "
+                                       "every chapter's tables (after the chapters)")
     sub.add_parser("index", help="the whole-replication index (after the chapters)")
     everything = sub.add_parser("all", help="every out-of-date chapter, the example study "
                                             "and the physics study, two at a time, then "
@@ -107,12 +109,14 @@ def _run(args):
         return _sweep(args)
     if args.command == "all":
         return _all(args)
+    if args.command == "index":           # light: it reads what the chapters wrote
+        runpy.run_path(str(ROOT / "chapters" / "index.py"), run_name="__main__")
+        return 0
+    if args.command == "conclusions":
+        return _conclusions()
     if args.command in CHAPTERS:
         _check_chapter_inputs(args)
     from . import chapter
-    if args.command == "index":
-        runpy.run_path(str(ROOT / "chapters" / "index.py"), run_name="__main__")
-        return 0
     chapter.OPTIONS = chapter.RunOptions(
         model=Path(args.model) if getattr(args, "model", None) else None,
         out=Path(args.out) if args.out else None)
@@ -143,8 +147,24 @@ def _all(args):
         print(f"error: stages failed: {failed} (their messages are above); index not made",
               file=sys.stderr)
         return 1
-    print(f"[index] reports/index.html", flush=True)
+    print("[conclusions] reports/conclusions/claims.csv", flush=True)
+    _conclusions()
+    print("[index] reports/index.html", flush=True)
     return _run(_parser().parse_args(["index"]))
+
+
+def _conclusions():
+    from .artifacts import CSV_FLOAT
+    from .claims import collect_conclusions
+    from .outputs import OutputDir
+    out = OutputDir(ROOT / "reports" / "conclusions")
+    found = collect_conclusions(ROOT / "reports")
+    with out:
+        found.to_csv(out.path("claims.csv"), index=False, float_format=CSV_FLOAT)
+    counts = found["verdict"].value_counts()
+    print(f"conclusions: {len(found)} claims ({', '.join(f'{v} {n}' for v, n in counts.items())})"
+          f"; reports/conclusions/claims.csv")
+    return 0
 
 
 def _sweep(args):

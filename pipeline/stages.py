@@ -61,7 +61,8 @@ STAGES = (
 )
 INDEX = Stage("index", ("index",), ROOT / "reports/index.html",
               (ROOT / "chapters/index.py",
-               *(ROOT / "reports" / c / "report.html" for c in CHAPTERS)))
+               *(ROOT / "reports" / c / name for c in CHAPTERS
+                 for name in ("report.html", "claims.csv"))))
 
 
 def out_of_date(stages=STAGES, force=False):
