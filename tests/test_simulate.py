@@ -19,8 +19,8 @@ C_2D = np.array([[1.0, 0.0]])
 
 def test_known_sliding_motion():
     run = simulate_switched(A1_2D, A2_2D, S_2D, C_2D, np.array([1.0, 0.5]), 4.0)
-    assert [p.kind for p in run.pieces] == [2, SLIDING]
-    assert run.pieces[1].t0 == pytest.approx(0.5, abs=1e-12)
+    assert [s[0] for s in run.segments()] == [2, SLIDING]
+    assert run.sliding_intervals[0][0] == pytest.approx(0.5, abs=1e-12)
     assert run.sliding_intervals[0][1] == pytest.approx(4.0)
     t = np.linspace(0.6, 4.0, 9)
     X = run.states(t)
@@ -103,3 +103,172 @@ def test_exact_energy_for_an_unstable_loop():
     run = simulate_linear(A, np.array([[1.0, 1.0]]), np.array([1.0, 1.0]), 2.0)
     expected = (np.exp(4) - 1) / 2 + 2 * 2.0 + (1 - np.exp(-4)) / 2
     assert run.J == pytest.approx(expected, rel=1e-12)
+
+
+# ---- the compiled engine against the Python reference ----------------------------------------
+from pipeline import simulate as sim
+from pipeline.chapter import ROOT
+from pipeline.design import lqr_gain, place_gain
+from pipeline.model import load_models, read_toml
+from pipeline.switching import santarelli_matrix, santarelli_vectors
+
+
+def _thesis_case(name):
+    """(A1, A2, S, C, x0, T) of the cases bench/benchmark.py times, and a random stable pair."""
+    e2 = np.array([0.0, 1.0, 0.0, 0.0])
+    if name == "ch4 coordinated":            # Algorithm I, an eigenvalue near −1e4
+        m = load_models(ROOT / "data/models/chapter4.toml")["coordinated_pss_deltaE"]
+        K1 = lqr_gain(m.A, m.B, np.eye(4), np.eye(2))[0]
+        poles = [float(v) for e in read_toml(ROOT / "data/thesis/chapter4.toml")["vectors"]
+                 if e["id"] == "4.6/place_poles" for v in e["printed"]]
+        A1, A2 = m.A - m.B @ K1, m.A - m.B @ place_gain(m.A, m.B, poles)
+        return A1, A2, santarelli_matrix(*santarelli_vectors(A2)), m.output_row("d_omega"), \
+            e2, 10.0
+    if name == "ch5 mB/mE":
+        m = load_models(ROOT / "data/models/chapter5.toml")["normal"]
+        loops = []
+        for x in ("mB", "mE"):
+            B = np.hstack([m.input_column("PSS"), m.input_column(x)])
+            loops.append(m.A - B @ lqr_gain(m.A, B, np.eye(4), np.eye(2))[0])
+        C = m.output_row("d_omega")
+        return (*loops, switching_matrix(*loops, C)[0], C, e2, 30.0)
+    if name == "ch6 scenario 1 mB":          # 29 sliding motions
+        m = load_models(ROOT / "data/models/chapter6.toml")
+        loops = []
+        for load in ("light", "normal"):
+            B = m[load].input_column("mB")
+            loops.append(m[load].A - B @ lqr_gain(m[load].A, B, np.eye(4), np.eye(1))[0])
+        C = m["light"].output_row("d_delta")
+        return (*loops, switching_matrix(*loops, C)[0], C, E1, 30.0)
+    rng = np.random.default_rng(6)           # a random stable pair that slides 4 times
+    A, B = rng.standard_normal((4, 4)), rng.standard_normal((4, 1))
+    A1 = A - B @ lqr_gain(A, B, np.eye(4), np.eye(1))[0]
+    A2 = A - B @ lqr_gain(A, B, np.diag([10.0, 1, 1, 1]), 0.1 * np.eye(1))[0]
+    C = rng.standard_normal((1, 4))
+    return A1, A2, switching_matrix(A1, A2, C)[0], C, rng.standard_normal(4), 10.0
+
+
+def _big_segments(run, x0):
+    """Segments whose start is a switch above 1e-6 |x0| (grazing below it may differ)."""
+    segs = run.segments()
+    keep = [segs[0]]
+    for s in segs[1:]:
+        if np.linalg.norm(run.states([s[1]])[0]) >= 1e-6 * np.linalg.norm(x0):
+            keep.append(s)
+    return keep
+
+
+@pytest.mark.parametrize("case", ["ch4 coordinated", "ch5 mB/mE", "ch6 scenario 1 mB",
+                                  "random pair"])
+def test_compiled_engine_matches_the_python_reference(case):
+    A1, A2, S, C, x0, T = _thesis_case(case)
+    fast = simulate_switched(A1, A2, S, C, x0, T)
+    ref = simulate_switched(A1, A2, S, C, x0, T, engine="python")
+    assert fast.engine == "compiled" and ref.engine == "python"
+    assert fast.J == pytest.approx(ref.J, rel=1e-10, abs=0)
+    big_fast, big_ref = _big_segments(fast, x0), _big_segments(ref, x0)
+    assert [s[0] for s in big_fast] == [s[0] for s in big_ref]
+    assert np.allclose([s[1] for s in big_fast], [s[1] for s in big_ref], atol=1e-7)
+    assert fast.sliding_intervals                  # every case slides
+    t = np.linspace(0.0, T, 2001)
+    scale = np.abs(x0).max()
+    assert np.abs(fast.states(t) - ref.states(t)).max() <= 1e-8 * scale
+    away = np.min(np.abs(t[:, None] - np.array(ref.switch_times)[None, :]), axis=1) > 1e-6
+    assert np.allclose(fast.sigma(t)[away], ref.sigma(t)[away], atol=1e-6)
+
+
+def test_ch4_coordinated_slide_ends_on_its_ray_in_closed_form():
+    A1, A2, S, C, x0, T = _thesis_case("ch4 coordinated")
+    run = simulate_switched(A1, A2, S, C, x0, T)
+    tail = run.pieces[-1]
+    assert isinstance(tail, sim.RayPiece) and tail.t1 == T and tail.t0 < 2.0
+    ray = tail.direction
+    # a fixed direction of the Filippov field on the surface, strictly inside (0, 1)
+    M = (1 - ray.gamma) * A1 + ray.gamma * A2
+    assert np.linalg.norm(M @ ray.u - ray.mu * ray.u) <= 1e-10 * np.linalg.norm(M, 2)
+    assert abs(ray.u @ S @ ray.u) <= 1e-12 * np.abs(S).max()
+    assert 0.0 < ray.gamma < 1.0 and ray.gap > 0.0 and ray.mu < 0.0
+    assert ray.gamma == pytest.approx(sim.filippov_weight(ray.u @ S @ A1 @ ray.u,
+                                                          ray.u @ S @ A2 @ ray.u), rel=1e-12)
+    # the closed form carries on the integrated motion without a jump
+    before = run.pieces[-2].states([tail.t0])[0]
+    assert np.linalg.norm(tail.x0 - before) <= 1e-9 * np.linalg.norm(before)
+    # and the whole slide integrated instead gives the same J and states
+    ref = simulate_switched(A1, A2, S, C, x0, T, engine="python")
+    assert run.J == pytest.approx(ref.J, rel=1e-10)
+    t = np.linspace(tail.t0, T, 501)
+    assert np.abs(run.states(t) - ref.states(t)).max() <= 1e-9 * np.abs(ref.states(t)).max()
+
+
+# The 2-D sliding example with a decoupled third state x3' = a·x3 (C = [1, 0, 1]): on x2 = 0
+# the motion is x1 = e^-t, x3 = x3(0)·e^{at}, so the ray e1 attracts when a < −1 (the other
+# direction on the surface, e3, then fades) and repels when a > −1.
+def _three_d(a):
+    A1 = np.array([[-1.0, 0, 0], [1, -1, 0], [0, 0, a]])
+    A2 = np.array([[-1.0, 0, 0], [-1, -1, 0], [0, 0, a]])
+    S = np.zeros((3, 3))
+    S[0, 1] = S[1, 0] = 0.5
+    return A1, A2, S, np.array([[1.0, 0.0, 1.0]])
+
+
+def test_an_attracting_ray_finishes_in_closed_form_and_exactly():
+    A1, A2, S, C = _three_d(-2.0)
+    T = 40.0
+    run = simulate_switched(A1, A2, S, C, np.array([1.0, 0.5, 0.3]), T)
+    assert [s[0] for s in run.segments()] == [2, SLIDING]
+    tail = run.pieces[-1]
+    assert isinstance(tail, sim.RayPiece) and tail.t0 < T - 5
+    assert np.allclose(np.abs(tail.direction.u), [1, 0, 0], atol=1e-9)
+    assert tail.direction.mu == pytest.approx(-1.0, rel=1e-12)
+    assert tail.direction.gap == pytest.approx(1.0, rel=1e-9)     # μ − a
+    # y = x1 + x3 = e^-t + 0.3 e^-2t whatever the mode: J in closed form
+    exact = (1 - np.exp(-2 * T)) / 2 + 0.6 * (1 - np.exp(-3 * T)) / 3 \
+        + 0.09 * (1 - np.exp(-4 * T)) / 4
+    assert run.J == pytest.approx(exact, rel=1e-10)
+    t = np.linspace(1.0, T, 200)
+    X = run.states(t)
+    assert np.allclose(X[:, 0], np.exp(-t), rtol=1e-9, atol=0)
+    assert np.abs(X[:, 2] - 0.3 * np.exp(-2 * t)).max() <= 1e-9 * np.exp(-t).max()
+    assert np.allclose(run.sigma(t), 1.5)
+
+
+def test_a_repelling_ray_is_never_taken():
+    A1, A2, S, C = _three_d(-0.5)
+    ray = sim.fixed_direction(A1, A2, S, np.array([1.0, 0.0, 1e-9]))
+    assert ray is not None and ray.mu == pytest.approx(-1.0) and ray.gap == pytest.approx(-0.5)
+    assert not ray.holds_from(np.array([1.0, 0.0, 1e-13]))        # on it, yet it repels
+    run = simulate_switched(A1, A2, S, C, np.array([1.0, 0.5, 1e-6]), 20.0)
+    assert not any(isinstance(p, sim.RayPiece) for p in run.pieces)
+    t = np.linspace(1.0, 20.0, 100)           # x3 = 1e-6 e^{-t/2} takes over the direction
+    assert np.allclose(run.states(t)[:, 2], 1e-6 * np.exp(-0.5 * t), rtol=1e-8)
+    assert np.allclose(run.states(t)[:, 0], np.exp(-t), rtol=1e-8)
+
+
+def test_no_ray_where_the_fields_stop_pushing_in():
+    # at e3 both fields are tangent to the surface (d1 = d2 = 0): no fixed sliding direction
+    A1, A2, S, _ = _three_d(-0.5)
+    assert sim.fixed_direction(A1, A2, S, np.array([1e-9, 0.0, 1.0])) is None
+
+
+def test_fixed_step_engines_agree():
+    for engine in ("compiled", "python"):
+        run = simulate_fixed_step(A1_2D, A2_2D, S_2D, C_2D, np.array([1.0, 0.5]), 4.0, 1e-3,
+                                  engine=engine)
+        if engine == "compiled":
+            fast = run
+    assert np.array_equal(fast.sig, run.sig) and fast.n_switches == run.n_switches
+    assert fast.J == pytest.approx(run.J, rel=1e-12)
+    assert np.allclose(fast.X, run.X, rtol=1e-12, atol=1e-15)
+
+
+def test_an_unknown_engine_is_refused():
+    with pytest.raises(ValueError, match="engine must be one of"):
+        simulate_switched(A1_2D, A2_2D, S_2D, C_2D, np.array([1.0, 0.5]), 1.0, engine="c")
+
+
+def test_engines_agree_on_the_known_sliding_motion():
+    for engine in sim.ENGINES:
+        run = simulate_switched(A1_2D, A2_2D, S_2D, C_2D, np.array([1.0, 0.5]), 4.0,
+                                engine=engine)
+        assert [s[0] for s in run.segments()] == [2, SLIDING]
+        assert run.J == pytest.approx((1 - np.exp(-8.0)) / 2, rel=1e-9)
