@@ -25,6 +25,10 @@ from numba import njit, vectorize
 # scipy's own DOP853 tableau (the lock pins scipy): the kernel must step exactly like it
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
+# compiled once per clone (cached beside this module); float division as in C and numpy
+# (x/0 is ±inf or NaN, as scipy's C brentq expects), not Python's ZeroDivisionError
+_jit = njit(cache=True, error_model="numpy")
+
 # ---- event scanner (Python reference: simulate._Scanner) --------------------------------
 STEP_FRACTION = 0.25      # grid step × |rate| of the fastest live term of g
 MAX_STEP = 0.05           # s, coarsest scanning step (also the sliding integrator's max step)
@@ -69,7 +73,7 @@ EPS = np.finfo(float).eps
 REACHED_END, EXIT_TO_MODE1, EXIT_TO_MODE2, DIRECTION_SETTLED, FAILED = 0, 1, 2, 3, -1
 
 
-@njit(cache=True)
+@_jit
 def weight(d1, d2, clip):
     """Filippov's γ from ``dᵢ = xᵀS Aᵢ x`` (half of dg/dt under mode i): the one formula.
 
@@ -100,7 +104,7 @@ _PADE13 = np.array([64764752532480000.0, 32382376266240000.0, 7771770303897600.0
 _THETA13 = 5.371920351148152
 
 
-@njit(cache=True)
+@_jit
 def _mm(A, B):
     """A @ B by loops: for these small matrices faster than a BLAS call."""
     n, m, p = A.shape[0], A.shape[1], B.shape[1]
@@ -114,7 +118,7 @@ def _mm(A, B):
     return C
 
 
-@njit(cache=True)
+@_jit
 def _solve(M, B):
     """M⁻¹ B by Gaussian elimination with partial pivoting (M square, small)."""
     n = M.shape[0]
@@ -146,7 +150,7 @@ def _solve(M, B):
     return X
 
 
-@njit(cache=True)
+@_jit
 def expm(A):
     """``e^A`` by Padé-13 scaling and squaring (Higham 2005): to rounding, like scipy's expm."""
     n = A.shape[0]
@@ -191,7 +195,7 @@ def expm(A):
     return R
 
 
-@njit(cache=True)
+@_jit
 def output_energy_matrix(A, Q, tau):
     """``W(τ) = ∫₀^τ e^{Aᵀt} Q e^{At} dt`` and ``e^{Aτ}``: simulate.output_energy_matrix's
     algorithm (Van Loan's block exponential on τ/2^k, then k doublings)."""
@@ -218,7 +222,7 @@ def output_energy_matrix(A, Q, tau):
     return (W + W.T) / 2, Phi
 
 
-@njit(cache=True)
+@_jit
 def _quad(x, M):
     """``xᵀ M x``."""
     n = x.size
@@ -231,7 +235,7 @@ def _quad(x, M):
     return s
 
 
-@njit(cache=True)
+@_jit
 def _dot(x, y):
     """xᵀy by a loop (numba's BLAS dot is slow to compile)."""
     s = 0.0
@@ -240,7 +244,7 @@ def _dot(x, y):
     return s
 
 
-@njit(cache=True)
+@_jit
 def _matvec(M, x):
     n = x.size
     out = np.empty(M.shape[0])
@@ -256,12 +260,12 @@ def _matvec(M, x):
 # Reverse communication (the caller evaluates the function), so one implementation serves
 # every objective without passing functions around (which numba cannot cache).
 # state = [xpre, xcur, xblk, fpre, fcur, fblk, spre, scur]
-@njit(cache=True)
+@_jit
 def _brent_start(xa, xb, fa, fb):
     return np.array([xa, xb, 0.0, fa, fb, 0.0, 0.0, 0.0])
 
 
-@njit(cache=True)
+@_jit
 def _brent_next(st, xtol, rtol):
     """One brentq iteration on ``st`` after ``st[4] = f(st[1])``: (done, x to evaluate next)."""
     xpre, xcur, xblk, fpre, fcur, fblk, spre, scur = st
@@ -303,13 +307,13 @@ def _brent_next(st, xtol, rtol):
 
 
 # ---- event scanner ------------------------------------------------------------------------
-@njit(cache=True)
+@_jit
 def _side_g_along(A, S, xa, side, s):
     """side · g(e^{A s} xa): its root is a crossing."""
     return side * _quad(_matvec(expm(A * s), xa), S)
 
 
-@njit(cache=True)
+@_jit
 def _refine(A, S, xa, hit, side, t_a):
     """The crossing in (0, hit] from xa, by brentq on the exact trajectory (NaN: no bracket)."""
     lo = 0.0
@@ -336,7 +340,7 @@ def _refine(A, S, xa, hit, side, t_a):
     return st[1]
 
 
-@njit(cache=True)
+@_jit
 def _hermite(fa, dfa, fb, dfb, h):
     """Coefficients c2, c3 of ``p(s) = fa + dfa s + c2 s² + c3 s³`` on [0, h]."""
     c2 = (3 * (fb - fa) / h - 2 * dfa - dfb) / h
@@ -344,7 +348,7 @@ def _hermite(fa, dfa, fb, dfb, h):
     return c2, c3
 
 
-@njit(cache=True)
+@_jit
 def _may_dip(fa, dfa, fb, dfb, h):
     """Screen: may the cubic Hermite interpolant reach 0 inside? (generous on purpose)."""
     if dfa < 0 < dfb:
@@ -369,7 +373,7 @@ def _may_dip(fa, dfa, fb, dfb, h):
     return False
 
 
-@njit(cache=True)
+@_jit
 def _dip_candidates(fa, dfa, fb, dfb, h):
     """Interior times where the Hermite interpolant has a minimum (sorted), as in Python."""
     out = np.empty(3)
@@ -402,7 +406,7 @@ def _dip_candidates(fa, dfa, fb, dfb, h):
     return out[:m]
 
 
-@njit(cache=True)
+@_jit
 def _interval_hit(A, S, xa, fa, dfa, fb, dfb, h, xb, side, s_max):
     """Offset in (0, h] where side·g is below the dead band, or −1."""
     if fb < -DEAD_BAND * _dot(xb, xb) * s_max:
@@ -414,7 +418,7 @@ def _interval_hit(A, S, xa, fa, dfa, fb, dfb, h, xb, side, s_max):
     return -1.0
 
 
-@njit(cache=True)
+@_jit
 def _step_level(x, abs_rates, Vinv, VSV, floor, modal):
     """Grid level k (step ``MAX_STEP/2**k``) from the fastest live term of g at x.
 
@@ -450,7 +454,7 @@ def _step_level(x, abs_rates, Vinv, VSV, floor, modal):
     return 0
 
 
-@njit(cache=True)
+@_jit
 def scanner_powers(A, levels):
     """``P[k, i] = Φ_k^{i+1}`` with ``Φ_k = e^{A·MAX_STEP/2^k}``, for k < levels, i < BLOCK."""
     n = A.shape[0]
@@ -464,7 +468,7 @@ def scanner_powers(A, levels):
     return P
 
 
-@njit(cache=True)
+@_jit
 def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, tau_max):
     """Smallest τ in (0, τ_max] where ``side·xᵀSx`` turns negative along ``e^{Aτ}x0``; −1: none.
 
@@ -512,7 +516,7 @@ def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, t
 
 
 # ---- sliding: DOP853 on the Filippov field -----------------------------------------------
-@njit(cache=True)
+@_jit
 def _filippov(A1, A2, S, Q, z, out, work):
     """dz/dt for z = [x, J]: ``x' = (1−γ)A1x + γA2x``, ``J' = xᵀQx`` (work: n floats)."""
     n = A1.shape[0]
@@ -536,7 +540,7 @@ def _filippov(A1, A2, S, Q, z, out, work):
     out[n] = _quad(z[:n], Q)
 
 
-@njit(cache=True)
+@_jit
 def _exits(A1, A2, S, z):
     """Half of dg/dt under each mode, ``dᵢ = xᵀS Aᵢx``: sliding lasts while d1 > 0 > d2."""
     n = A1.shape[0]
@@ -555,7 +559,7 @@ def _exits(A1, A2, S, z):
     return d1, d2
 
 
-@njit(cache=True)
+@_jit
 def _onto_level(S, z, level, work):
     """One Newton step of z[:n] onto ``xᵀSx = level`` in place (work: n floats); moved or not."""
     n = S.shape[0]
@@ -576,12 +580,12 @@ def _onto_level(S, z, level, work):
     return True
 
 
-@njit(cache=True)
+@_jit
 def _rms(v):
     return math.sqrt(_dot(v, v) / v.size)
 
 
-@njit(cache=True)
+@_jit
 def _initial_step(A1, A2, S, Q, t0, z0, t_bound, max_step, f0, rtol, atol):
     """scipy's select_initial_step for order 7."""
     interval = abs(t_bound - t0)
@@ -602,7 +606,7 @@ def _initial_step(A1, A2, S, Q, t0, z0, t_bound, max_step, f0, rtol, atol):
     return min(100 * h0, h1, interval, max_step)
 
 
-@njit(cache=True)
+@_jit
 def _dense_at(t, t_old, h, y_old, F):
     """scipy's Dop853DenseOutput at one time."""
     x = (t - t_old) / h
@@ -616,7 +620,7 @@ def _dense_at(t, t_old, h, y_old, F):
     return y + y_old
 
 
-@njit(cache=True)
+@_jit
 def dense_states(t, T, Y, F):
     """The dense output of :func:`slide` at the (any-order) times ``t``: shape (len(t), n+1)."""
     out = np.empty((t.size, Y.shape[1]))
@@ -628,14 +632,14 @@ def dense_states(t, T, Y, F):
     return out
 
 
-@njit(cache=True)
+@_jit
 def _exit_on_dense(A1, A2, S, t_old, h, y_old, F, which, s):
     """Exit function ``which`` (1: d1, 2: d2) on the dense output of one step."""
     d1, d2 = _exits(A1, A2, S, _dense_at(s, t_old, h, y_old, F))
     return d1 if which == 1 else d2
 
 
-@njit(cache=True)
+@_jit
 def _exit_root(A1, A2, S, t_old, t, y_old, F, which, f_old, f_new):
     """scipy's solve_event_equation: brentq (xtol = rtol = 4 eps) on the dense output."""
     h = t - t_old
@@ -648,7 +652,7 @@ def _exit_root(A1, A2, S, t_old, t, y_old, F, which, f_old, f_new):
     return st[1]
 
 
-@njit(cache=True)
+@_jit
 def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, settle_window,
           settle_tol, g0, xx0):
     """Integrate the Filippov sliding motion from ``z0 = [x0, J0]`` at t0 until an exit or t_end.
@@ -819,7 +823,7 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
 
 
 # ---- fixed step ---------------------------------------------------------------------------
-@njit(cache=True)
+@_jit
 def fixed_step(W1, P1, W2, P2, S, x0, steps):
     """Frozen-mode steps: σ from the sign of xᵀSx at each step start; returns X, σ, J."""
     n = x0.size

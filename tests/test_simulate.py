@@ -272,3 +272,27 @@ def test_engines_agree_on_the_known_sliding_motion():
                                 engine=engine)
         assert [s[0] for s in run.segments()] == [2, SLIDING]
         assert run.J == pytest.approx((1 - np.exp(-8.0)) / 2, rel=1e-9)
+
+
+# Ch. 5's Table 5.3 block loops mB/ΔB (132 switches, most of them grazing): the scanner's
+# Hermite screen meets 0/0 here, which compiled code must treat as C and numpy do.
+_CH5_BLOCKS_A1 = np.array([
+    [0.0, 377.0, 0.0, 0.0],
+    [-0.05667055165437543, 3.278781699663335, -0.5730364150157733, -0.044942173691856484],
+    [0.1349169757071622, -14.326850470268052, 1.2788417264819663, 0.3946777589578947],
+    [-796.2246930015056, 172693.35519508013, -17805.503355242578, -1550.9795553545998]])
+_CH5_BLOCKS_A2 = np.array([
+    [0.0, 377.0, 0.0, 0.0],
+    [-0.4240654859813332, -18.856642299059672, 1.5292868951276002, 0.00039427045500354505],
+    [-0.39889146732822417, -16.649305935816805, 1.016017193874428, 0.19864811761938841],
+    [-311.24137041570634, 132625.6656040143, -12877.583020655577, -1002.6836447711682]])
+
+
+def test_engines_agree_on_a_case_with_many_grazing_switches():
+    C = np.array([[0.0, 1.0, 0.0, 0.0]])
+    S = switching_matrix(_CH5_BLOCKS_A1, _CH5_BLOCKS_A2, C)[0]
+    runs = [simulate_switched(_CH5_BLOCKS_A1, _CH5_BLOCKS_A2, S, C, E2, 30.0, engine=e)
+            for e in sim.ENGINES]
+    assert runs[0].n_switches == runs[1].n_switches > 100
+    assert runs[0].J == pytest.approx(runs[1].J, rel=1e-10)
+    assert np.allclose(runs[0].switch_times, runs[1].switch_times, atol=1e-7)
