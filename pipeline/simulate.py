@@ -30,8 +30,8 @@ integrator in :mod:`pipeline.simulate_kernel`, plus the closed-form tail) and ``
 :func:`simulate_fixed_step` is the Simulink-like alternative: the mode is frozen over each
 step of length ``h`` (so it chatters where the exact motion slides).
 
-The tolerances are named in :mod:`pipeline.simulate_kernel` (compiled code reads them as
-constants), each with why.
+Every tolerance is a named constant with its reason: those the compiled loops read in
+:mod:`pipeline.simulate_kernel` (imported here), those of the ray test below.
 """
 from __future__ import annotations
 
@@ -46,14 +46,14 @@ from . import simulate_kernel as kernel
 from .errors import SimulationError
 from .simulate_kernel import (BLOCK, DEAD_BAND, DIP_LEVEL, DIRECTION_TOL, LIVE, MAX_EIGVEC_COND,
                               MAX_STEP, MIN_PIECE, MODAL_FLOOR, ON_SURFACE, PUSH_TOL,
-                              REFINE_POINTS, REFINE_XTOL, SETTLE_WINDOW, SLIDING_ATOL, STEP_FRACTION,
-                              TINY,
-                              filippov_weight)
+                              REFINE_POINTS, REFINE_XTOL, SETTLE_WINDOW, SLIDING_ATOL,
+                              STEP_FRACTION, TINY, filippov_weight)
 
 __all__ = ["MODE1", "MODE2", "SLIDING", "ENGINES", "Run", "ModePiece", "SlidingPiece",
-           "RayPiece", "FixedDirection", "FixedStepRun", "simulate_switched", "simulate_linear",
-           "simulate_fixed_step", "output_energy_matrix", "sliding_motion", "fixed_direction",
-           "motion_after_surface", "onto_surface", "filippov_weight", "SimulationError"]
+           "RayPiece", "FixedDirection", "FixedStepRun", "Dop853Dense", "simulate_switched",
+           "simulate_linear", "simulate_fixed_step", "output_energy_matrix", "sliding_motion",
+           "fixed_direction", "motion_after_surface", "onto_surface", "filippov_weight",
+           "SimulationError"]
 
 MODE1, MODE2, SLIDING = 1, 2, 0
 ENGINES = ("compiled", "python")
@@ -305,8 +305,8 @@ class _Scanner:
         by one.
         """
         if self.engine == "compiled":
-            tau = kernel.first_exit(*self._kernel_args, np.ascontiguousarray(x0, float), float(side),
-                                    float(tau_max))
+            tau = kernel.first_exit(*self._kernel_args, np.ascontiguousarray(x0, float),
+                                    float(side), float(tau_max))
             if np.isnan(tau):
                 raise SimulationError("a crossing of xᵀSx = 0 could not be bracketed")
             return None if tau < 0 else float(tau)

@@ -1,19 +1,23 @@
 """Compiled kernels (numba) of the exact switched simulator :mod:`pipeline.simulate`.
 
-Three loops that dominate a switched run, compiled once per fresh clone (``cache=True``, the
-cache sits beside this module):
+The loops that dominate a switched run, compiled once per fresh clone (``cache=True``: the
+cache sits beside this module; about 20 s of CPU the first time, then a fraction of a second
+to load):
 
-* :func:`first_exit` — the event scanner: first time ``g = xᵀSx`` leaves a mode's region,
-  the same grid, dip screen and ``brentq`` refinement as the Python reference
-  (``simulate._Scanner``), with its own Padé expm (:func:`expm`).
-* :func:`slide` — a Filippov sliding motion: scipy's DOP853 (same tableau, error estimator,
-  step-size rules and dense output), exits located by ``brentq`` on the dense output of the
-  exit functions, ``J`` carried as an extra state; it also stops where the motion's
-  direction has stopped turning (a candidate for the closed-form tail, see
-  ``simulate.fixed_direction``).
+* :func:`first_exit` — the event scanner: the first time ``g = xᵀSx`` leaves a mode's region,
+  with the grid, Hermite dip screen and ``brentq`` refinement of the Python reference
+  (``simulate._Scanner``) step by step, and a Padé expm of its own (:func:`expm`).
+* :func:`slide` — a Filippov sliding motion, integrated by scipy's DOP853 (its tableau, error
+  estimator, step-size rules and dense output) on ``z = [x, J]``; exits are located by
+  ``brentq`` on the dense output of the exit functions, like scipy's terminal events. Where
+  it departs from ``solve_ivp(method="DOP853")``, on purpose: γ is not clipped inside a step
+  (:func:`weight`), the state is put back on its level of g after each step, and atol
+  follows |x| (comments at each). It also stops where the direction has stopped turning
+  (a candidate for the closed-form tail, ``simulate.fixed_direction``).
+* :func:`output_energy_matrix` — ``simulate.output_energy_matrix``'s algorithm, per mode piece.
 * :func:`fixed_step` — the Simulink-like frozen-mode loop.
 
-The tolerances of the simulator live here because compiled code reads them as constants;
+The tolerances live here because compiled code reads them as constants;
 :mod:`pipeline.simulate` imports them from this module.
 """
 from __future__ import annotations
@@ -36,7 +40,7 @@ BLOCK = 16                # grid steps propagated at once
 LIVE = 1e-13              # a term of g is dead when it is this small relative to the largest
 DEAD_BAND = 1e-10         # g must pass this far (relative to |x|²‖S‖) beyond 0 to count as crossed
 DIP_LEVEL = 0.05          # a Hermite minimum below this share of the end values is checked exactly
-MAX_EIGVEC_COND = 1e10    # beyond this cond(V) the modal step-size rule is not trusted (fastest rate used)
+MAX_EIGVEC_COND = 1e10    # beyond this cond(V) the modal step rule is not trusted: fastest rate
 MODAL_FLOOR = 1e3         # × eps × cond(V): modal components below it are rounding, not motion
 REFINE_POINTS = 16        # grid points searched for the last inside point before brentq
 REFINE_XTOL = 1e-15       # s (× max(1, t)): crossing times to the last bits
@@ -53,16 +57,14 @@ SETTLE_WINDOW = 0.1       # s: the direction must stand still over this long to 
 OFFSET_GROWTH = 100.0     # a slide's entry g may grow this much relative to |x|², no more
 MAX_SLIDE_STEPS = 2_000_000  # accepted steps per call: a runaway is an error, not a hang
 
-# DOP853 (Hairer's), exactly as scipy.integrate.DOP853
+# DOP853 (Hairer's) as scipy.integrate.DOP853; the field is autonomous, so no stage times
 _NS = _dop.N_STAGES
 _A = np.ascontiguousarray(_dop.A[:_NS, :_NS])
 _B = np.ascontiguousarray(_dop.B)
-_C = np.ascontiguousarray(_dop.C[:_NS])
 _E3 = np.ascontiguousarray(_dop.E3)
 _E5 = np.ascontiguousarray(_dop.E5)
 _D = np.ascontiguousarray(_dop.D)
 _A_EXTRA = np.ascontiguousarray(_dop.A[_NS + 1:])
-_C_EXTRA = np.ascontiguousarray(_dop.C[_NS + 1:])
 _NSE = _dop.N_STAGES_EXTENDED
 _POWER = _dop.INTERPOLATOR_POWER
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0      # scipy's rk.py
