@@ -212,9 +212,11 @@ def output_energy_matrix(A, Q, tau):
     k = max(0, int(math.ceil(math.log2(norm)))) if norm > 1 else 0
     delta = tau / 2 ** k
     M = np.zeros((2 * n, 2 * n))
-    M[:n, :n] = -A.T
-    M[:n, n:] = Q
-    M[n:, n:] = A
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = -A[j, i]
+            M[i, n + j] = Q[i, j]
+            M[n + i, n + j] = A[i, j]
     F = expm(M * delta)
     Phi = F[n:, n:].copy()
     W = _mm(Phi.T.copy(), F[:n, n:].copy())
@@ -235,6 +237,13 @@ def _quad(x, M):
             r += M[i, j] * x[j]
         s += x[i] * r
     return s
+
+
+@_jit
+def _copy(dst, src):
+    """``dst[:] = src`` (1-D) by a loop: numba's slice assignment is slow to compile."""
+    for i in range(src.size):
+        dst[i] = src[i]
 
 
 @_jit
@@ -466,7 +475,8 @@ def scanner_powers(A, levels):
         acc = np.eye(n)
         for i in range(BLOCK):
             acc = _mm(phi, acc)
-            P[k, i] = acc
+            for r in range(n):
+                _copy(P[k, i, r], acc[r])
     return P
 
 
@@ -499,7 +509,7 @@ def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, t
             return tau + _refine(A, S, x, hit, side, tau)
         P = powers[k]
         for i in range(m):
-            Xb[i] = _matvec(P[i], x)
+            _copy(Xb[i], _matvec(P[i], x))
             fb[i] = side * _quad(Xb[i], S)
             dfb[i] = side * 2.0 * _quad(Xb[i], SA)
         for j in range(m):
@@ -610,16 +620,16 @@ def _initial_step(A1, A2, S, Q, t0, z0, t_bound, max_step, f0, rtol, atol):
 
 @_jit
 def _dense_at(t, t_old, h, y_old, F):
-    """scipy's Dop853DenseOutput at one time."""
+    """scipy's Dop853DenseOutput at one time (its Horner-like scheme, by loops)."""
     x = (t - t_old) / h
-    y = np.zeros_like(y_old)
+    y = np.zeros(y_old.size)
     for i in range(_POWER):
-        y += F[_POWER - 1 - i]
-        if i % 2 == 0:
-            y *= x
-        else:
-            y *= 1 - x
-    return y + y_old
+        w = x if i % 2 == 0 else 1 - x
+        for j in range(y.size):
+            y[j] = (y[j] + F[_POWER - 1 - i, j]) * w
+    for j in range(y.size):
+        y[j] += y_old[j]
+    return y
 
 
 @_jit
@@ -630,7 +640,7 @@ def dense_states(t, T, Y, F):
     for q in range(t.size):
         i = np.searchsorted(T, t[q]) - 1
         i = min(max(i, 0), last)
-        out[q] = _dense_at(t[q], T[i], T[i + 1] - T[i], Y[i], F[i])
+        _copy(out[q], _dense_at(t[q], T[i], T[i + 1] - T[i], Y[i], F[i]))
     return out
 
 
@@ -713,7 +723,7 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
                 t_new = t_end
             h = t_new - t
             h_abs = abs(h)
-            K[0] = f
+            _copy(K[0], f)
             for s in range(1, _NS):
                 for i in range(N):
                     acc = 0.0
@@ -727,7 +737,7 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
                     acc += _B[j] * K[j, i]
                 z_new[i] = z[i] + h * acc
             _filippov(A1, A2, S, Q, z_new, f_new, work)
-            K[_NS] = f_new
+            _copy(K[_NS], f_new)
             e5 = 0.0
             e3 = 0.0
             for i in range(N):
@@ -765,28 +775,31 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
         if steps == cap:
             cap *= 2
             T2 = np.empty(cap + 1)
-            T2[:steps + 1] = T[:steps + 1]
+            _copy(T2, T[:steps + 1])
             Y2 = np.empty((cap, N))
-            Y2[:steps] = Y[:steps]
             F2 = np.empty((cap, _POWER, N))
-            F2[:steps] = F[:steps]
+            for r in range(steps):
+                _copy(Y2[r], Y[r])
+                for q in range(_POWER):
+                    _copy(F2[r, q], F[r, q])
             T, Y, F = T2, Y2, F2
-        dy = z_new - z
-        F[steps, 0] = dy
-        F[steps, 1] = h * K[0] - dy
-        F[steps, 2] = 2 * dy - h * (f_new + K[0])
+        for i in range(N):
+            dy = z_new[i] - z[i]
+            F[steps, 0, i] = dy
+            F[steps, 1, i] = h * K[0, i] - dy
+            F[steps, 2, i] = 2 * dy - h * (f_new[i] + K[0, i])
         for r in range(_POWER - 3):
             for i in range(N):
                 acc = 0.0
                 for j in range(_NSE):
                     acc += _D[r, j] * K[j, i]
                 F[steps, 3 + r, i] = h * acc
-        Y[steps] = z
+        _copy(Y[steps], z)
         T[steps + 1] = t_new
         steps += 1
         t_old = t
         t = t_new
-        z[:] = z_new
+        _copy(z, z_new)
         # back onto the level of g it started on (manifold projection, one Newton step): the
         # field conserves g, so an integration error in g would stay while |x|² decays like
         # e^{2μt}; relative to |x|² it would grow until the motion exits for nothing. The
@@ -795,7 +808,7 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
         if _onto_level(S, z, g0 * min(1.0, OFFSET_GROWTH * (_dot(z[:n], z[:n])) / xx0), work):
             _filippov(A1, A2, S, Q, z, f, work)
         else:
-            f[:] = f_new
+            _copy(f, f_new)
         # terminal events (scipy: sign change between step ends, brentq on the dense output)
         e1_new, e2_new = _exits(A1, A2, S, z)
         down1 = e1 >= 0 and e1_new <= 0
@@ -834,7 +847,7 @@ def fixed_step(W1, P1, W2, P2, S, x0, steps):
     x = x0.copy()
     J = 0.0
     for k in range(steps):
-        X[k] = x
+        _copy(X[k], x)
         if _quad(x, S) <= 0.0:
             sig[k] = 1
             J += _quad(x, W1)
@@ -843,6 +856,6 @@ def fixed_step(W1, P1, W2, P2, S, x0, steps):
             sig[k] = 2
             J += _quad(x, W2)
             x = _matvec(P2, x)
-    X[steps] = x
+    _copy(X[steps], x)
     sig[steps] = sig[steps - 1] if steps else 1
     return X, sig, J
