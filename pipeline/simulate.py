@@ -632,9 +632,11 @@ def sliding_motion(A1, A2, S, Q, x0, t0, t_end, rtol=1e-11, engine="compiled"):
         status, t1, z1, T, Y, F = kernel.slide(A1, A2, S, Q, z, t, t_end, rtol, SLIDING_ATOL,
                                                 MAX_STEP, check_from, SETTLE_WINDOW, SETTLE_TOL,
                                                 entry_g, entry_xx)
-        if status == kernel.FAILED:
+        if status in (kernel.STEP_TOO_SMALL, kernel.TOO_MANY_STEPS):
+            why = ("step size too small" if status == kernel.STEP_TOO_SMALL else
+                   f"more than {kernel.MAX_SLIDE_STEPS} steps")
             raise SimulationError(f"sliding integration failed at t = {t1:.6g} s "
-                                  f"(started at {t0:.6g} s): step size too small")
+                                  f"(started at {t0:.6g} s): {why}")
         if T.size > 1:
             parts.append((T, Y, F))
         t, z = float(t1), z1

@@ -55,7 +55,7 @@ SLIDING_ATOL = 1e-14      # × max|x|: the motion is homogeneous, so atol scales
 DIRECTION_TOL = 1e-10     # the closed-form tail needs κ·ε below this (ε: direction error)
 SETTLE_WINDOW = 0.1       # s: the direction must stand still over this long to be tested
 OFFSET_GROWTH = 100.0     # a slide's entry g may grow this much relative to |x|², no more
-MAX_SLIDE_STEPS = 2_000_000  # accepted steps per call: a runaway is an error, not a hang
+MAX_SLIDE_STEPS = 500_000  # steps per call (dense output ~0.3 kB each): a runaway is an error
 
 # DOP853 (Hairer's) as scipy.integrate.DOP853; the field is autonomous, so no stage times
 _NS = _dop.N_STAGES
@@ -72,7 +72,8 @@ ERROR_EXPONENT = -1.0 / (7 + 1)                      # DOP853's error estimator 
 EPS = np.finfo(float).eps
 
 # slide() outcomes
-REACHED_END, EXIT_TO_MODE1, EXIT_TO_MODE2, DIRECTION_SETTLED, FAILED = 0, 1, 2, 3, -1
+REACHED_END, EXIT_TO_MODE1, EXIT_TO_MODE2, DIRECTION_SETTLED, STEP_TOO_SMALL, TOO_MANY_STEPS = \
+    0, 1, 2, 3, -1, -2
 
 
 @_jit
@@ -717,7 +718,8 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
         atol = atol_rel * np.abs(z[:n]).max()
         while True:
             if h_abs < min_step or steps >= MAX_SLIDE_STEPS:
-                return FAILED, t, z, T[:steps + 1], Y[:steps], F[:steps]
+                return (STEP_TOO_SMALL if h_abs < min_step else TOO_MANY_STEPS), t, z, \
+                    T[:steps + 1], Y[:steps], F[:steps]
             t_new = t + h_abs
             if t_new - t_end > 0:
                 t_new = t_end

@@ -296,3 +296,16 @@ def test_engines_agree_on_a_case_with_many_grazing_switches():
     assert runs[0].n_switches == runs[1].n_switches > 100
     assert runs[0].J == pytest.approx(runs[1].J, rel=1e-10)
     assert np.allclose(runs[0].switch_times, runs[1].switch_times, atol=1e-7)
+
+
+def test_sliding_motion_is_the_same_in_both_engines():
+    # the public sliding helper (bench/benchmark.py's reference runs use it): from the 2-D
+    # example's entry point x = [e^-0.5, 0] at t = 0.5 the slide lasts to the horizon
+    x = np.array([np.exp(-0.5), 0.0])
+    Q = C_2D.T @ C_2D
+    for engine in sim.ENGINES:
+        pieces, nxt = sim.sliding_motion(A1_2D, A2_2D, S_2D, Q, x, 0.5, 4.0, 1e-11, engine)
+        assert nxt == sim.MODE1 and pieces[0].t0 == 0.5 and pieces[-1].t1 == 4.0
+        assert all(p.kind == SLIDING for p in pieces)
+        assert sum(p.J for p in pieces) == pytest.approx((np.exp(-1.0) - np.exp(-8.0)) / 2,
+                                                         rel=1e-10)
