@@ -3,6 +3,7 @@ import pipeline  # noqa: F401  (first: it sets one BLAS thread before numpy is i
 import contextlib
 import io
 import signal
+import subprocess
 import sys
 from types import SimpleNamespace
 
@@ -58,3 +59,31 @@ def cli_in_process(monkeypatch):
                 signal.signal(s, h)
         return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
     return run
+
+
+CHAPTERS = ("chapter4", "chapter5", "chapter6", "chapter7")
+RERUN = ("chapter5", "chapter6")       # noisy and switched: run twice for determinism
+
+
+@pytest.fixture(scope="session")
+def chapter_runs(tmp_path_factory):
+    """Every chapter, fresh, into ``<tmp>/reports/chapterN`` (and the chapters of
+    :data:`RERUN` again, into ``<tmp>/again/``), all at once: the one run of the chapters
+    every test of their outputs shares. Returns ``{name: folder}`` with names
+    ``chapterN`` and ``chapterN again``."""
+    base = tmp_path_factory.mktemp("chapters")
+    runs = {**{ch: (ch, base / "reports" / ch) for ch in CHAPTERS},
+            **{f"{ch} again": (ch, base / "again" / ch) for ch in RERUN}}
+    procs = {name: subprocess.Popen([sys.executable, "-m", "pipeline", chapter, "--out",
+                                     str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True, cwd=pipeline_root())
+             for name, (chapter, out) in runs.items()}
+    for name, proc in procs.items():
+        _, err = proc.communicate()
+        assert proc.returncode == 0, f"{name}: {err}"
+    return {name: out for name, (_, out) in runs.items()}
+
+
+def pipeline_root():
+    from pipeline.chapter import ROOT
+    return ROOT

@@ -89,27 +89,12 @@ TABLES = [(ch, name, key) for ch, spec in CHAPTERS.items()
                             *spec["tables"].items()]]
 
 
-RERUN = ("chapter5", "chapter6")       # noisy and switched: run twice for determinism
-
-
-def run_chapters(runs):
-    """``{name: (chapter, out)}`` → every run at once (the chapters use both cores in
-    turns; together they keep them busy), each checked for a clean exit."""
-    procs = {name: subprocess.Popen([sys.executable, "-m", "pipeline", chapter, "--out",
-                                     str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                    text=True, cwd=ROOT)
-             for name, (chapter, out) in runs.items()}
-    for name, proc in procs.items():
-        _, err = proc.communicate()
-        assert proc.returncode == 0, f"{name}: {err}"
-    return {name: out for name, (_, out) in runs.items()}
+from conftest import RERUN  # noqa: E402  (the shared chapter runs: tests/conftest.py)
 
 
 @pytest.fixture(scope="module")
-def all_runs(tmp_path_factory):
-    base = tmp_path_factory.mktemp("chapters")
-    return run_chapters({**{ch: (ch, base / ch) for ch in CHAPTERS},
-                         **{f"{ch} again": (ch, base / f"{ch}-again") for ch in RERUN}})
+def all_runs(chapter_runs):
+    return chapter_runs
 
 
 @pytest.fixture(scope="module")

@@ -69,13 +69,9 @@ def test_common_noise_drives_two_loops_with_the_same_path():
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    base = tmp_path_factory.mktemp("hard57")
-    for ch in ("chapter5", "chapter7"):
-        proc = subprocess.run([sys.executable, "-m", "pipeline", ch, "--out", str(base / ch)],
-                              capture_output=True, text=True, cwd=ROOT)
-        assert proc.returncode == 0, proc.stderr
-    return base
+def runs(chapter_runs):
+    """The folder holding the shared fresh chapter runs (tests/conftest.py)."""
+    return chapter_runs["chapter5"].parent
 
 
 def test_lqg_vs_lqr_readings_table(runs):

@@ -256,13 +256,10 @@ def test_index_imports_stay_light():
 
 
 @pytest.fixture(scope="module")
-def built_reports(tmp_path_factory):
-    """The four chapters run into a fresh reports folder, then the index built over it."""
-    reports = tmp_path_factory.mktemp("reports")
-    for ch in CHAPTERS:
-        proc = subprocess.run([sys.executable, "-m", "pipeline", ch, "--out",
-                               str(reports / ch)], cwd=ROOT, capture_output=True, text=True)
-        assert proc.returncode == 0, proc.stderr
+def built_reports(chapter_runs):
+    """The four chapters run into a fresh reports folder (the shared runs of
+    tests/conftest.py), then the index built over it."""
+    reports = chapter_runs["chapter4"].parent
     runpy.run_path(str(ROOT / "chapters/index.py"))["build"](reports)
     return reports
 
