@@ -129,9 +129,17 @@ LAWS = {"Sw1": S_pss, "Sw2": {out: M_pss for out in EXPERIMENTS}}   # Alg. II, A
 pss_runs.update(switched_responses({
     (law, out): (A1_pss, A2_pss, rule[out], pss.output_row(out), x0, T_END)
     for law, rule in LAWS.items() for out, x0 in EXPERIMENTS.items()}))
-for key, resp in pss_runs.items():
-    art.record_response(f"/pss/{experiment_name(key)}", resp, "PSS", STATES,
-                        sigma=key[0] in LAWS)
+for (law, out), resp in pss_runs.items():
+    if law in LAWS:       # K2 alone is unstable: its run (and curve) stops at 3 s
+        art.record_switched(f"/pss/{law}/{out}", resp,
+                            {k: pss_runs[(k, out)] for k in ("K1", "K2")},
+                            ("PSS", f"{law} · {out}"), STATES, S=LAWS[law][out], window=T_SHOW)
+art.record_design("§4.2 PSS: K1 (LQR), K2 (place)", {"K1": K1_pss, "K2": K2_pss}, STATES)
+art.record_design("§4.2 PSS: F1, F2 (Algorithm I, ascending powers of s)", {"F1": F1, "F2": F2},
+                  ["s⁰", "s¹", "s²", "s³"])
+art.record_design("§4.2 PSS: switching matrices", {
+    **{f"S({out}), Algorithm II (Sw1)": S_pss[out] for out in EXPERIMENTS},
+    "M = −sym(F1ᵀF2), Algorithm I (Sw2)": M_pss}, STATES)
 # How far J of each switched PSS run moves when only the sliding tolerance changes: the
 # alternate loop has an eigenvalue at +1, and the switched motion can amplify rounding.
 robust = []
@@ -209,9 +217,15 @@ for inp in UPFC_INPUTS:
 upfc_runs.update(switched_responses({
     (inp, "switch"): (upfc_designs[(inp, "K1")].A_cl, upfc_designs[(inp, "K2")].A_cl,
                       upfc_S[(inp, "d_omega")], C, x0, T_UPFC) for inp in UPFC_INPUTS}))
-for key, resp in upfc_runs.items():
-    art.record_response(f"/upfc/{experiment_name(key)}", resp, "UPFC", STATES,
-                        sigma=key[1] == "switch")
+for (inp, k), resp in upfc_runs.items():
+    if k == "switch":
+        art.record_switched(f"/upfc/{inp}", resp, {c: upfc_runs[(inp, c)] for c in UPFC_R},
+                            ("UPFC", f"{inp} · d_omega"), STATES, S=upfc_S[(inp, "d_omega")],
+                            window=T_SHOW)
+art.record_design("§4.3 UPFC: K1 (R = 1), K2 (R = 0.01)",
+                  {f"{k} · {inp}": d.K for (inp, k), d in upfc_designs.items()}, STATES)
+art.record_design("§4.3 UPFC: switching matrices of the runs (C = Δω)",
+                  {f"S · {inp}": upfc_S[(inp, "d_omega")] for inp in UPFC_INPUTS}, STATES)
 t_upfc = upfc_runs[("mE", "K1")].t
 t_fault = t_upfc + 1.0               # the disturbance enters at 1 s
 for n, pair_inputs in ((10, UPFC_INPUTS[:2]), (11, UPFC_INPUTS[2:])):
@@ -287,9 +301,19 @@ for out, x0 in EXPERIMENTS.items():
                                               x0, T_END)
 coord_runs.update(switched_responses({("switch", out): (A1c, A2c, Mc, coord.output_row(out), x0, T_END)
                                     for out, x0 in EXPERIMENTS.items()}))
-for key, resp in coord_runs.items():
-    art.record_response(f"/coordinated/{experiment_name(key)}", resp, "coordinated", STATES,
-                        sigma=key[0] == "switch")
+for (k, out), resp in coord_runs.items():
+    if k == "switch":     # K2 alone (eigenvalue +1) only for the recording, 3 s as in §4.2
+        alone = single_response(("coord", "K2", out), A2c, coord.output_row(out),
+                                EXPERIMENTS[out], 3.0)
+        art.record_switched(f"/coordinated/{out}", resp,
+                            {"K1": coord_runs[("K1", out)], "K2": alone},
+                            ("coordinated", f"Alg. I · {out}"), STATES, S=Mc, window=3.0)
+art.record_design("§4.4–4.6 coordinated PSS + δE: gains", {
+    "KPSS": kpss.K, "KUPFC": kupfc.K, "K1 · PSS": K1c[0], "K1 · δE": K1c[1],
+    "K2 · PSS": K2c[0], "K2 · δE": K2c[1]}, STATES)
+art.record_design("§4.6 F1, F2 (ascending powers of s)", {"F1": F1c, "F2": F2c},
+                  ["s⁰", "s¹", "s²", "s³"])
+art.record_design("§4.6 M = −sym(F1ᵀF2) (Algorithm I)", {"M": Mc}, STATES)
 art.add_figure("fig4_14_coordinated", figures.response_grid,
                ([(f"{out[2:]} experiment", out, {"K1 (LQR)": coord_runs[("K1", out)].y,
                                                  "Switch (Alg. I)": coord_runs[("switch", out)].y})

@@ -123,10 +123,18 @@ single = {key: single_response(key, A, C, X0, T_END) for key, A in loops.items()
 switched = switched_responses({(case, a, b): (loops[(case, a)], loops[(case, b)],
                                               S[(case, a, b)], C, X0, T_END)
                                for case, a, b in S})
-for (case, x), resp in single.items():
-    art.record_response(f"/{case}/{x}", resp, case, STATES)
+art.record_design("§5.2 individual LQR gains (Q = I, R = 1)",
+                  {f"K{x}": d.K for x, d in indiv.items()}, STATES)
+art.record_design("§5.2 coordinated LQR gains (Q = I, R = I on [B_PSS B_x])",
+                  {f"{COORD_GAIN[x]} · {r}": K[i] for x, K in coord_K.items()
+                   for i, r in enumerate(("PSS", x))}, STATES)
+art.record_design("§5.2 Kalman gains L", {f"L · {x}": kalman[x][:, 0] for x in UPFC}, STATES)
+art.record_design("Switching matrices of cases I.(i) and I.(ii) (Algorithm II, C = Δω)",
+                  {f"{case} · {a} / {b}": M for (case, a, b), M in S.items()}, STATES)
 for (case, a, b), resp in switched.items():
-    art.record_response(f"/{case}/{a}/{b}", resp, case, STATES, sigma=True)
+    art.record_switched(f"/{case}/{a}/{b}", resp, {a: single[(case, a)], b: single[(case, b)]},
+                        (f"case {case}", f"{a} / {b}"), STATES, S=S[(case, a, b)],
+                        window=T_SHOW)
 for n, case in ((3, "I.i"), (5, "I.ii")):
     art.add_figure(f"fig5_{n}_case{case}", figures.response_grid,
                    ([(f"{a} / {b}", OUT, {a: single[(case, a)].y, b: single[(case, b)].y,
@@ -295,8 +303,8 @@ art.add_figure("fig5_9_switched_lqg", figures.response_grid,
                "Figs 5.9–5.10: Δω for LQG K1, K2 and the switched LQG loop",
                "pipeline.stochastic.simulate")
 for (x, ctrl), y in noisy.items():      # seed SEEDS[0], every 10 ms
-    art.recording.trajectory(f"/noise/{x}/{ctrl}", tn[::10], y[::10, :1],
-                             [f"d_omega (seed {SEEDS[0]})"], "noise")
+    art.recording.output(f"/noise/{x}", ctrl, tn[::10], y[::10, 0], "noise",
+                         f"{x} · d_omega (seed {SEEDS[0]})")
 run.add_switching_events(switched)
 ESS_DEFINITION = f" Ess: RMS of Δω over the last {ESS_WINDOW:g} s of a noisy run."
 

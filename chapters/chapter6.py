@@ -102,11 +102,11 @@ s_table = pd.DataFrame([{"matrix": f"{S_NAMES[(sc, out)]}", "scenario": sc, "inp
 art.add_table("switching_matrices_S1-S6", s_table,
               "S1…S6: S = −(A2ᵀT0 + T0A2 + CᵀC), A1ᵀT0 + T0A1 = −CᵀC",
               "pipeline.switching.switching_matrix")
-for (sc, inp, out), S in switching.items():
-    art.recording.text(f"/design/{S_NAMES[(sc, out)]}_{inp}",
-                       f"**{S_NAMES[(sc, out)]} ({inp}, scenario {sc})**\n\n```\n{S}\n```")
-for (load, inp), d in designs.items():
-    art.recording.text(f"/design/k_{load}_{inp}", f"**k {load} {inp}**: `{d.K[0]}`")
+art.record_design("LQR gains k (u = −kx, Q = I, R = 1)",
+                  {f"{load} · {inp}": d.K for (load, inp), d in designs.items()}, STATES)
+art.record_design("Switching matrices S1…S6 (Algorithm II)", {
+    f"{S_NAMES[(sc, out)]}: scenario {sc} ({SCENARIOS[sc][0]} / {SCENARIOS[sc][1]}), {inp}, "
+    f"output {out}": S for (sc, inp, out), S in switching.items()}, STATES)
 
 # %% [markdown]
 # ## Figs 6.2–6.4 — individual loads; Figs 6.5–6.7 — switched scenarios
@@ -119,15 +119,19 @@ for load in LOADS:
             key = (load, inp, out)
             single[key] = single_response(key, designs[(load, inp)].A_cl,
                                           models[load].output_row(out), x0, T_END)
-            art.record_response(f"/individual/{load}/{inp}/{out}", single[key],
-                                f"individual {load}", STATES)
+            art.record_output(f"/individual/{load}/{out}", inp, single[key], "loads alone",
+                              f"{load} load · {out}", T_SHOW)
 switched = switched_responses({
     (f"scenario{sc}", inp, out): (designs[(a, inp)].A_cl, designs[(b, inp)].A_cl,
                                   switching[(sc, inp, out)], models[a].output_row(out), x0, T_END)
     for sc, (a, b) in SCENARIOS.items() for inp in INPUTS for out, x0 in EXPERIMENTS.items()})
 for (scenario, inp, out), resp in switched.items():
-    art.record_response(f"/switched/{scenario}/{inp}/{out}", resp,
-                        scenario.replace("scenario", "scenario "), STATES, sigma=True)
+    sc = int(scenario[-1])
+    art.record_switched(f"/switched/{scenario}/{inp}/{out}", resp,
+                        {f"{load} (A{i + 1})": single[(load, inp, out)]
+                         for i, load in enumerate(SCENARIOS[sc])},
+                        (f"scenario {sc}", f"{inp} · {out}"), STATES,
+                        S=switching[(sc, inp, out)], window=T_SHOW)
 
 for n, load in zip((2, 3, 4), LOADS):
     panels = [(f"{out[2:]} experiment", out,

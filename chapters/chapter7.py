@@ -107,8 +107,8 @@ for load in LOADS:
         for name in DESIGNS:
             key = (load, name, out)
             single[key] = single_response(key, designs[(load, name)].A_cl, C, x0, T_END)
-            art.record_response(f"/designs/{load}/{name}/{out}", single[key], f"designs {load}",
-                                STATES)
+            art.record_output(f"/designs/{load}/{out}", name, single[key], "designs alone",
+                              f"{load} load · {out}", T_SHOW)
         for i, d in enumerate(stages[load]):
             key = (load, f"stage{i + 1}", out)
             single[key] = single_response(key, d.A_cl, C, x0, T_END)
@@ -193,10 +193,11 @@ art.add_table("switching_matrices_7_3", pd.DataFrame(
       **{f"c{j + 1}": S[i, j] for j in range(S.shape[1])}}
      for (case, out), S in switching.items() for i in range(S.shape[0])]),
     "§7.3: S(Δδ), S(Δω) per case (A1 = Bryson loop)", "pipeline.switching.switching_matrix")
-for (case, out), S in switching.items():
-    art.recording.text(f"/design/S_{out}_case{case}", f"**S({out}), case {case}**\n\n```\n{S}\n```")
-for (load, name), d in designs.items():
-    art.recording.text(f"/design/K_{load}_{name}", f"**K {name}, {load}**: `{d.K[0]}`")
+art.record_design("§7.2 gains (u = −Kx)",
+                  {f"{name} · {load}": d.K for (load, name), d in designs.items()}, STATES)
+art.record_design("§7.3 switching matrices (A1 = Bryson loop)", {
+    f"case {case} ({CASES[case][0]}: {CASES[case][1]} / {CASES[case][2]}) · S({out})": S
+    for (case, out), S in switching.items()}, STATES)
 
 # %% [markdown]
 # ## Figs 7.8–7.13, Tables 7.5–7.13 — switching between the two designs
@@ -207,7 +208,12 @@ switched = switched_responses({
                           switching[(case, out)], models[load].output_row(out), x0, T_END)
     for case, (load, k1, k2) in CASES.items() for out, x0 in EXPERIMENTS.items()})
 for (case, out), resp in switched.items():
-    art.record_response(f"/switched/{case}/{out}", resp, "switched", STATES, sigma=True)
+    load, k1, k2 = CASES[case[4:]]
+    art.record_switched(f"/switched/{case}/{out}", resp,
+                        {f"{k1} (K1)": single[(load, k1, out)],
+                         f"{k2} (K2)": single[(load, k2, out)]},
+                        ("switched", f"case {case[4:]} · {out}"), STATES,
+                        S=switching[(case[4:], out)], window=T_SHOW)
 for n, (case, (load, k1, k2)) in zip((8, 9, 10, 10), CASES.items()):
     panels = [(f"{out[2:]} experiment", out,
                {f"{k1} (K1)": single[(load, k1, out)].y,

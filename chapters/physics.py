@@ -216,14 +216,19 @@ for sc, (a, b) in SCENARIOS.items():
                     f"Scenario {sc} on the {a}-load plant: Δω through the fault"),
                    f"Δω through a {FAULT.duration * 1e3:g} ms fault at bus E, scenario {sc} "
                    f"({a}/{b}): each gain alone and switched", "pipeline.nonlinear.simulate")
-    for inp in INPUTS:
+    for inp in INPUTS:      # σ as the sampled controller picked it (every STEP)
         runs = {name: responses[(sc, inp, name)].run for name in laws(sc, inp)}
-        t = runs["switched"].t
-        art.recording.trajectory(f"/scenario{sc}/{inp}/d_omega", t, np.column_stack(
-            [r.deviation()[:, 1] for r in runs.values()]), list(runs), f"scenario {sc}",
-            title=f"{inp} · Δω")
-        art.recording.signal(f"/scenario{sc}/{inp}/sigma", t, runs["switched"].sigma,
-                             "sigma", f"scenario {sc}", title=f"{inp} · σ (sampled)")
+        sw, k0 = runs["switched"], responses[(sc, inp, "switched")].k0
+        j = physics.STATES.index(OUTPUT)
+        art.record_sampled_switched(
+            f"/scenario{sc}/{inp}", sw.t, {name: r.deviation()[:, j] for name, r in runs.items()},
+            sw.sigma, sw.deviation(), (f"scenario {sc}", f"{inp} · {OUTPUT}"), physics.STATES,
+            S=S[(sc, inp)], energy_from=sw.t[k0], energy_title="J(t) = ∫ Δω² dt from clearing")
+art.record_design("Bryson LQR gains per load and input (u = −kx)",
+                  {f"{load} · {inp}": d.K for (load, inp), d in designs.items()}, physics.STATES)
+art.record_design("Switching matrices (Algorithm II, C = Δω)", {
+    f"scenario {sc} ({SCENARIOS[sc][0]} / {SCENARIOS[sc][1]}) · {inp}": M
+    for (sc, inp), M in S.items()}, physics.STATES)
 
 # %% [markdown]
 # ## The chapter-4 coordinated PSS + δE recipe through a fault (Algorithm I)

@@ -8,12 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from . import figures
 from .outputs import OutputDir
 from .parallel import in_parallel
-from .record import RECORD_STEP, Recording
+from .record import Recording, exact_trace, record_grid, sampled_trace
 from .report import Report
 
 CSV_FLOAT = "%.10g"
@@ -66,12 +64,53 @@ class Artifacts:
         self.report.figure(Path("figures") / f"{name}.png",
                            f"{caption} (made by {self.script}, {made_by})")
 
-    def record_response(self, entity, resp, group, state_names, sigma=False):
-        """Log a response's states (and σ) to the recording."""
-        t = np.arange(0.0, resp.run.t_end + RECORD_STEP / 2, RECORD_STEP)
-        self.recording.trajectory(f"{entity}/states", t, resp.states(t), state_names, group)
-        if sigma:
-            self.recording.signal(f"{entity}/sigma", t, resp.run.sigma(t), "sigma", group)
+    def record_switched(self, entity, resp, loops, tab, state_names, S=None, window=None,
+                        title=None):
+        """A switched run's tab in the recording: y with its two loops run alone, running
+        J, σ at its exact switching instants (lane and steps, 1 + γ while sliding), xᵀSx
+        when the rule's ``S`` is given, one view per state.
+
+        Parameters
+        ----------
+        entity : str
+            Entity path of the run (``/switched/scenario1/mB/d_delta``).
+        resp : pipeline.study.Response
+            The switched run.
+        loops : dict
+            ``{label: Response}`` of the loop of σ = 1 and the loop of σ = 2 run alone.
+        tab : tuple of str
+            ``(group, run)``, e.g. ``("scenario 1", "mB · Δδ")``; ``run`` is also the
+            short prefix of every view title unless ``title`` is given.
+        state_names : sequence of str
+        S : array, optional
+            The switching matrix the run used (Algorithm II's S or Algorithm I's M).
+        window : float, optional
+            Seconds each view shows at first (default: the whole horizon).
+        """
+        trace = exact_trace(resp, loops, S, state_names)
+        self.recording.switched_run(entity, tuple(tab), title or tab[-1], trace, window)
+
+    def record_sampled_switched(self, entity, t, outputs, sigma, states, tab, state_names,
+                                S=None, energy_from=0.0, energy_title=None, window=None):
+        """As :meth:`record_switched` for a sampled run (a nonlinear plant under a sampled
+        controller): ``outputs`` ``{label: y}`` on the samples ``t`` (the loops alone first,
+        the switched run last), its mode ``sigma`` and ``states`` on the same samples; the
+        running J from ``energy_from`` on."""
+        trace = sampled_trace(t, outputs, sigma, states, state_names, S, energy_from)
+        if energy_title:
+            trace.energy_title = energy_title
+        self.recording.switched_run(entity, tuple(tab), tab[-1], trace, window)
+
+    def record_output(self, view, name, resp, tab, title, window=None):
+        """A single loop's output y as series ``name`` of the shared view ``view`` (an
+        entity path) in ``tab``."""
+        t = record_grid(resp.run.t_end)
+        self.recording.output(view, name, t, resp.run.outputs(t)[:, 0], tab, title, window)
+
+    def record_design(self, title, matrices, columns=None, note=""):
+        """A section (gains, switching matrices as Markdown tables) of the recording's one
+        design document; ``columns``: column labels (e.g. the state names)."""
+        self.recording.design(title, matrices, columns, note)
 
     def write(self, out, recording_name):
         """Draw the figures, write tables, files, recording and report into ``out``.

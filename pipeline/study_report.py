@@ -12,7 +12,6 @@ import pandas as pd
 
 from . import figures, metrics
 from .artifacts import Artifacts
-from .record import RECORD_STEP
 from .study import RunKey
 
 SHOW_PAST_SETTLING = 1.5    # figures show 1.5 × the longest settling time of the pair's runs
@@ -140,30 +139,33 @@ def _shown_window(result, pair):
 
 
 def _recording(result, art):
-    """Per pair and experiment: y of the two loops and the switched run on one view, σ at
-    every switching instant, and each run's states on a view of their own."""
+    """Per pair and experiment a tab: y of the switched run with its two loops run alone
+    from the pair's start, running J, σ at its exact switching instants, xᵀSx and the
+    states; the gains and switching matrices as one design document."""
     study = result.study
-    t = np.arange(0.0, study.horizon + RECORD_STEP / 2, RECORD_STEP)
     for pair in study.pairs:
         states = list(result.designs[pair.master].point.states)
+        window = _shown_window(result, pair)
         for e in study.experiments:
-            runs = {pair.master: result.runs[RunKey(pair.master, e.name, pair=pair.label)],
-                    pair.alternate: result.runs[RunKey(pair.alternate, e.name,
-                                                       pair=pair.label)],
-                    "switched": result.runs[RunKey(pair.label, e.name, switched=True)]}
-            base = f"/{entity(pair.label)}/{entity(e.name)}"
+            loops = {f"{pair.master} (master)": result.runs[RunKey(pair.master, e.name,
+                                                                  pair=pair.label)],
+                     pair.alternate: result.runs[RunKey(pair.alternate, e.name,
+                                                        pair=pair.label)]}
             out = e.output if isinstance(e.output, str) else "y"
-            art.recording.trajectory(f"{base}/y", t, np.column_stack(
-                [r.run.outputs(t)[:, 0] for r in runs.values()]), list(runs), pair.label,
-                title=f"{e.name} · {out}")
-            sw = runs["switched"].run
-            ts = np.union1d(t, sw.switch_times)
-            art.recording.signal(f"{base}/sigma", ts, sw.sigma(ts), "sigma", pair.label,
-                                 title=f"{e.name} · σ ({sw.n_switches} switches)")
-            for system, r in runs.items():
-                art.recording.trajectory(f"{base}/states/{entity(system)}", t, r.states(t),
-                                         states, pair.label, title=f"{e.name} · {system} states")
-    # one document: the viewer shows one text document per view
-    art.recording.text("/design", "\n\n".join(
-        f"**{d.name}** ({d.method.describe()}): K = `{np.array2string(d.K, precision=6)}`"
-        for d in result.designs.values()))
+            art.record_switched(f"/{entity(pair.label)}/{entity(e.name)}",
+                                result.runs[RunKey(pair.label, e.name, switched=True)], loops,
+                                (pair.label, f"{e.name} · {out}"), states,
+                                S=result.laws[(pair.label, e.name)], window=window)
+    by_point = {}
+    for d in result.designs.values():
+        by_point.setdefault(d.point.name, []).append(d)
+    for point, designs in by_point.items():
+        art.record_design(f"Gains on point {point} (u = −Kx)", {
+            f"{d.name} · {inp} ({d.method.describe()})": d.K[i]
+            for d in designs for i, inp in enumerate(d.inputs)}, designs[0].point.states)
+    for pair in study.pairs:
+        art.record_design(f"Switching matrices of {pair.label} ({pair.master} / "
+                          f"{pair.alternate})", {
+                              f"{e.name}": result.laws[(pair.label, e.name)]
+                              for e in study.experiments},
+                          result.designs[pair.master].point.states)

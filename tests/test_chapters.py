@@ -24,10 +24,10 @@ CHAPTERS = {
                    "switching_events.csv": ["experiment"],
                    "performance.csv": ["study", "run"],
                    "pss_switched_sensitivity.csv": ["law", "output", "sliding_rtol"]},
-        "figures": 10, "states": 24, "sigmas": 10, "min_reproduced": 150,
-        "points": {"/coordinated/switch/d_omega/states": 1001, "/pss/K2/d_delta/states": 301},
-        "entities": ["/pss/Sw2/d_delta/sigma", "/upfc/mB/K2/states",
-                     "/coordinated/switch/d_omega/sigma"],
+        "figures": 10, "states": 10, "sigmas": 10, "min_reproduced": 150,
+        "points": {"/coordinated/d_omega/J": 201, "/upfc/mB/J": 801},   # every 50 ms
+        "entities": ["/pss/Sw2/d_delta/sigma_lane", "/upfc/mB/y",
+                     "/coordinated/d_omega/sigma_lane", "/design"],
         "printed": {r"4\.[2356]/": 221, r"T4\.[589]/": 31},
     },
     "chapter5": {
@@ -36,9 +36,10 @@ CHAPTERS = {
                    "table5_6_lqr_vs_lqg.csv": ["input", "controller"],
                    "table5_7_switched_lqg.csv": ["input", "controller"],
                    "switching_events.csv": ["experiment"]},
-        "figures": 6, "states": 16, "sigmas": 8, "min_reproduced": 150,
-        "points": {"/I.ii/mB/mE/states": 3001, "/noise/deltaB/LQG": 1001},
-        "entities": ["/I.i/mB/deltaB/sigma", "/I.ii/deltaE/states", "/noise/mE/switch"],
+        "figures": 6, "states": 8, "sigmas": 8, "min_reproduced": 150,
+        "points": {"/I.ii/mB/mE/J": 601, "/noise/deltaB": 1001},
+        "entities": ["/I.i/mB/deltaB/sigma_lane", "/I.ii/deltaB/deltaE/states", "/noise/mE",
+                     "/design"],
         "printed": {r"(5\.2|L)/": 68, r"S/": 96, r"T5\.5/": 24},
     },
     "chapter6": {
@@ -46,10 +47,10 @@ CHAPTERS = {
                    "switching_matrices_S1-S6.csv": ["matrix", "input", "row"],
                    "mp_ts_j_6_8-6_13.csv": ["input", "output", "system"],
                    "switching_events.csv": ["experiment"]},
-        "figures": 18, "states": 48, "sigmas": 24, "min_reproduced": 400,
-        "points": {"/switched/scenario2/deltaB/d_delta/states": 3001},
-        "entities": ["/switched/scenario1/mB/d_delta/sigma",
-                     "/individual/heavy/deltaE/d_omega/states", "/design/S5_deltaE"],
+        "figures": 18, "states": 24, "sigmas": 24, "min_reproduced": 400,
+        "points": {"/switched/scenario2/deltaB/d_delta/J": 601, "/individual/light/d_delta": 3001},
+        "entities": ["/switched/scenario1/mB/d_delta/sigma_lane", "/individual/heavy/d_omega",
+                     "/design"],
         "printed": {r"T6\.[4-7]/": 48, r"S\d/": 24 * 16},
     },
     "chapter7": {
@@ -60,10 +61,10 @@ CHAPTERS = {
                    "mp_ts_j_7_5-7_13.csv": ["case", "output", "system"],
                    "switching_events.csv": ["experiment"],
                    "switching_pair_evidence.csv": ["matrix", "pair", "gains"]},
-        "figures": 14, "states": 26, "sigmas": 8, "min_reproduced": 60,
-        "points": {"/switched/caseIII/d_omega/states": 3001},
-        "entities": ["/switched/caseI/d_delta/sigma", "/designs/heavy/boudarel/d_omega/states",
-                     "/design/S_d_delta_caseIII"],
+        "figures": 14, "states": 8, "sigmas": 8, "min_reproduced": 60,
+        "points": {"/switched/caseIII/d_omega/J": 601, "/designs/heavy/d_omega": 3001},
+        "entities": ["/switched/caseI/d_delta/sigma_lane", "/designs/heavy/d_omega",
+                     "/design"],
         "printed": {r"7\.2/": 36, r"S_d[dw]/": 6 * 16},
     },
 }
@@ -158,8 +159,8 @@ def test_recording_reads_back(fresh, chapter):
     for entity in spec["entities"]:
         assert entity in entities, entity
     assert len([e for e in entities if e.endswith("/states")]) == spec["states"]
-    assert len([e for e in entities if e.endswith("/sigma")]) == spec["sigmas"]
-    for entity, points in spec["points"].items():              # horizon / 10 ms + 1
+    assert len([e for e in entities if e.endswith("/sigma_lane")]) == spec["sigmas"]
+    for entity, points in spec["points"].items():              # horizon / step + 1
         assert series[entity] == points, entity
     verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify",
                              str(rrd)], capture_output=True, text=True)

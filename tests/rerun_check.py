@@ -1,0 +1,299 @@
+"""Open rerun recordings in the rerun web viewer (headless Chromium) and check what a user
+would see, and check each recording's default blueprint as stored in the file.
+
+For each ``.rrd``:
+
+* **blueprint, from the file** (``rerun.chunk.RrdReader``): there is a default
+  blueprint; every text-document view's origin holds exactly one text document (the viewer
+  refuses more: "Can only show one text document at a time"); every view title is short
+  and not an entity path; every view's origin holds data.
+* **viewer**: ``rerun --serve-web`` serves the file on loopback ports, Chromium loads the
+  web viewer, and screenshots are taken over the DevTools protocol every few seconds
+  until the recording is on screen (the wasm viewer needs 10–60 s here, more under load).
+  The last screenshot must show the recording — not blank, not rerun's welcome page, not
+  still loading — with plotted curves (coloured pixels) and no error banner (rerun draws
+  view errors on a pink band with a red icon). It is kept in ``reports/screenshots``.
+
+Exit code 1 on any failure (one line per problem). Loopback only; stops what it started.
+
+Usage: python tests/rerun_check.py [--timeout S] FILE.rrd [FILE.rrd ...]
+"""
+from __future__ import annotations
+
+import base64
+import json
+import os
+import shutil
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+
+MAX_TITLE = 60                   # characters a view title may have
+WINDOW = (1600, 900)
+POLL = 5.0                       # s between screenshots while the viewer loads
+WELCOME_BLUE = (24, 106, 221)    # the selected "Welcome to rerun" entry of the welcome page
+ERROR_BAND = (253, 230, 238)     # the pink band under a view's error message
+ERROR_ICON = (236, 0, 79)        # its red icon
+CHROME_FLAGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader", "--hide-scrollbars", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update",
+                "--disable-sync"]
+
+
+# -- the blueprint stored in the file ------------------------------------------------------
+def check_blueprint(path):
+    """The views of the default blueprint of ``path`` and its problems (a list of lines)."""
+    from rerun.chunk import RrdReader
+    reader = RrdReader(str(path))
+    if not reader.blueprints():
+        return [], [f"{path}: no default blueprint"]
+    entities, documents = set(), set()
+    for chunk in reader.stream().to_chunks():
+        entities.add(chunk.entity_path)
+        if any(name.startswith("TextDocument:") for name in chunk.to_record_batch().schema.names):
+            documents.add(chunk.entity_path)
+    problems, views = [], blueprint_views(reader)
+    for view in views:
+        title, origin, kind = view["name"], view["origin"], view["kind"]
+        under = [e for e in entities if e == origin or e.startswith(origin.rstrip("/") + "/")]
+        if kind == "TextDocument":
+            docs = [e for e in documents if e in under]
+            if len(docs) != 1:
+                problems.append(f"{path}: text view {title!r} at {origin} holds {len(docs)} "
+                                "documents (the viewer shows exactly one)")
+        elif not under:
+            problems.append(f"{path}: view {title!r} shows {origin}, which holds no data")
+        if not title or title.startswith("/") or len(title) > MAX_TITLE:
+            problems.append(f"{path}: view title {title!r} is empty, an entity path or longer "
+                            f"than {MAX_TITLE} characters")
+    return views, problems
+
+
+def blueprint_views(reader):
+    """``[{"name", "origin", "kind"}]`` of every view of the file's default blueprint."""
+    views = []
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        row = chunk.to_record_batch().to_pydict()
+        if "ViewBlueprint:class_identifier" not in row:
+            continue
+        views.append({"name": _first(row, "ViewBlueprint:display_name") or "",
+                      "origin": _first(row, "ViewBlueprint:space_origin") or "/",
+                      "kind": _first(row, "ViewBlueprint:class_identifier")})
+    return views
+
+
+def _first(row, column):
+    """The first value of a one-row blueprint column (a list per row), or None."""
+    cells = row.get(column) or [None]
+    return cells[0][0] if cells[0] else None
+
+
+# -- what the viewer shows -----------------------------------------------------------------
+def classify(png):
+    """``"blank"``, ``"welcome"``, ``"error"``, ``"loading"`` or ``"loaded"``."""
+    from PIL import Image
+    import io
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    if rgb.std() < 3:
+        return "blank"
+    near = lambda colour, tol: int((np.abs(rgb - colour).max(axis=2) <= tol).sum())
+    if near(WELCOME_BLUE, 2) > 1000:
+        return "welcome"
+    if near(ERROR_BAND, 2) > 300 and near(ERROR_ICON, 12) > 30:
+        return "error"
+    mx, mn = rgb.max(axis=2), rgb.min(axis=2)
+    coloured = ((mx - mn) > 60).mean()          # plotted curves, lanes: saturated pixels
+    white = (mn >= 254).mean()                  # the views' background
+    return "loaded" if white > 0.3 and coloured > 0.002 else "loading"
+
+
+def render(path, shot, timeout):
+    """Serve ``path``, open it in Chromium, poll screenshots until the recording shows;
+    returns the state of the last screenshot (written to ``shot``)."""
+    rerun, chrome = rerun_executable(), chromium()
+    web, grpc, debug = free_port(), free_port(), free_port()
+    started = []
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            started.append(subprocess.Popen(
+                [rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web),
+                 "--port", str(grpc), str(path)], stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL, start_new_session=True))
+            wait_for_port(web)
+            url = (f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}"
+                   "%2Fproxy")
+            started.append(subprocess.Popen(
+                [chrome, *CHROME_FLAGS, f"--user-data-dir={tmp}/chrome",
+                 f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--remote-debugging-port={debug}",
+                 url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                start_new_session=True))
+            wait_for_port(debug)
+            return poll(debug, shot, timeout)
+        finally:
+            for proc in reversed(started):      # each tool runs in its own process group
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+                proc.wait(timeout=30)
+
+
+def poll(port, shot, timeout):
+    """Screenshots every :data:`POLL` s; done at the second "loaded" in a row (the views
+    have drawn and settled), or at an error, or after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    pages = []
+    while not pages and time.monotonic() < deadline:
+        try:
+            pages = [p for p in json.load(urllib.request.urlopen(
+                f"http://127.0.0.1:{port}/json", timeout=10)) if p["type"] == "page"]
+        except OSError:
+            time.sleep(1)
+    if not pages:
+        return "no page"
+    ws = WebSocket(pages[0]["webSocketDebuggerUrl"])
+    state, previous, n = "loading", None, 0
+    while time.monotonic() < deadline:
+        time.sleep(POLL)
+        n += 1
+        ws.send(json.dumps({"id": n, "method": "Page.captureScreenshot",
+                            "params": {"format": "png"}}))
+        while True:
+            reply = json.loads(ws.recv())
+            if reply.get("id") == n:
+                break
+        png = base64.b64decode(reply["result"]["data"])
+        shot.write_bytes(png)
+        state = classify(png)
+        if state == "error" or (state == "loaded" and previous == "loaded"):
+            break
+        previous = state
+    ws.close()
+    return state
+
+
+class WebSocket:
+    """Just enough of RFC 6455 for the DevTools protocol: text frames, client masking."""
+
+    def __init__(self, url):
+        host_port, path = url.split("//", 1)[1].split("/", 1)
+        host, port = host_port.split(":")
+        self.sock = socket.create_connection((host, int(port)), timeout=120)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall((f"GET /{path} HTTP/1.1\r\nHost: {host_port}\r\nUpgrade: websocket"
+                           f"\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                           "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+        head = b""
+        while b"\r\n\r\n" not in head:
+            head += self.sock.recv(1)
+        if b" 101 " not in head.split(b"\r\n", 1)[0]:
+            raise RuntimeError(head.decode(errors="replace"))
+
+    def _read(self, n):
+        buf = b""
+        while len(buf) < n:
+            chunk = self.sock.recv(n - len(buf))
+            if not chunk:
+                raise ConnectionError("DevTools connection closed")
+            buf += chunk
+        return buf
+
+    def send(self, text):
+        data, mask = text.encode(), os.urandom(4)
+        n = len(data)
+        size = bytes([0x80 | n]) if n < 126 else (
+            bytes([0x80 | 126]) + struct.pack(">H", n) if n < 65536 else
+            bytes([0x80 | 127]) + struct.pack(">Q", n))
+        self.sock.sendall(bytes([0x81]) + size + mask +
+                          bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+    def recv(self):
+        message = b""
+        while True:
+            b0, b1 = self._read(2)
+            n = b1 & 0x7F
+            if n == 126:
+                n = struct.unpack(">H", self._read(2))[0]
+            elif n == 127:
+                n = struct.unpack(">Q", self._read(8))[0]
+            message += self._read(n)
+            if b0 & 0x80:
+                return message.decode()
+
+    def close(self):
+        self.sock.close()
+
+
+def rerun_executable():
+    exe = os.environ.get("RERUN") or str(Path(sys.executable).with_name("rerun"))
+    if Path(exe).exists():
+        return exe
+    exe = shutil.which("rerun")
+    if not exe:
+        sys.exit("rerun-check: no rerun viewer (pip install rerun-sdk, or set RERUN=)")
+    return exe
+
+
+def chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    sys.exit("rerun-check: no chromium on PATH (Debian: apt-get install chromium)")
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for_port(port, seconds=60):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return
+        except OSError:
+            time.sleep(0.2)
+    raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {seconds} s")
+
+
+def main(argv):
+    timeout = 240.0
+    if argv[:1] == ["--timeout"]:
+        timeout, argv = float(argv[1]), argv[2:]
+    if not argv:
+        sys.exit(__doc__.rsplit("Usage: ", 1)[1])
+    shots = Path("reports") / "screenshots"
+    shots.mkdir(parents=True, exist_ok=True)
+    problems = []
+    for path in map(Path, argv):
+        if not path.is_file():
+            problems.append(f"{path}: no such recording")
+            continue
+        views, found = check_blueprint(path)
+        shot = shots / f"{path.stem}-rerun.png"
+        t0 = time.monotonic()
+        state = render(path, shot, timeout)
+        if state != "loaded":
+            found.append(f"{path}: the viewer shows {state!r} after {time.monotonic() - t0:.0f} "
+                         f"s (screenshot {shot})")
+        print(f"{path}: {len(views)} views, viewer {state} after "
+              f"{time.monotonic() - t0:.0f} s, screenshot {shot}")
+        problems += found
+    for p in problems:
+        print(p, file=sys.stderr)
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
