@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-__all__ = ["Config", "BaselineRun", "TooSlow", "factorize", "simulate"]
+__all__ = ["Config", "BaselineRun", "Segment", "TooSlow", "factorize", "simulate"]
 
 MODE1, MODE2, SLIDING = 1, 2, 0
 RANK_TOL = 1e-12           # an eigenvalue of S below this × the largest counts as zero
@@ -53,7 +53,7 @@ class Config:
     events : str
         ``"quadratic"`` (events on xᵀSx) or ``"factors"`` (on aᵀx and bᵀx; rank-2 S only).
     atol_scale : float
-        ``atol = atol_scale × rtol × |x|`` with |x| the size of each segment's start state.
+        ``atol = atol_scale × rtol × ‖x‖∞`` with x the state at each segment's start.
     """
 
     method: str
@@ -63,15 +63,26 @@ class Config:
     atol_scale: float = 1.0
 
     def describe(self):
-        """The set-up in words, e.g. ``LSODA, rtol 1e-11, atol 1e-11·|x|, no max_step, ...``."""
+        """The set-up in words, e.g. ``LSODA, rtol 1e-11, atol 1e-11·‖x‖∞, no max_step, ...``."""
         step = "no max_step" if self.max_step is None else f"max_step {self.max_step:g} s"
         ev = "events on xᵀSx" if self.events == "quadratic" else "events on the factors of xᵀSx"
-        return (f"{self.method}, rtol {self.rtol:.0e}, atol {self.atol_scale * self.rtol:.0e}·|x|,"
+        return (f"{self.method}, rtol {self.rtol:.0e}, atol {self.atol_scale * self.rtol:.0e}·‖x‖∞,"
                 f" {step}, {ev}")
 
 
 class TooSlow(Exception):
     """Raised when a run passes its CPU-time deadline (the search gives such set-ups up)."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One motion: kind 1 or 2 (a mode) or 0 (sliding), from ``t0`` (state x0) to ``t1`` (x1)."""
+
+    kind: int
+    t0: float
+    t1: float
+    x0: np.ndarray
+    x1: np.ndarray
 
 
 @dataclass
@@ -82,9 +93,8 @@ class BaselineRun:
     ----------
     J : float
         ``∫₀^t_end yᵀy dt`` (the integrated extra state, summed over segments).
-    segments : list of tuple
-        ``(kind, t0, t1, |x(t0)|)`` with kind 1, 2 or 0 (sliding); consecutive segments of
-        one kind merged.
+    segments : list of Segment
+        In time order, consecutive segments of one kind merged (a graze splits none).
     nfev : int
         Right-hand-side evaluations over all segments.
     """
@@ -95,12 +105,12 @@ class BaselineRun:
 
     @property
     def switch_times(self):
-        return [s[1] for s in self.segments[1:]]
+        return [s.t0 for s in self.segments[1:]]
 
     @property
     def switch_norms(self):
         """|x| at each switch (to tell the switches that matter from those near x = 0)."""
-        return [s[3] for s in self.segments[1:]]
+        return [float(np.linalg.norm(s.x0)) for s in self.segments[1:]]
 
     @property
     def n_switches(self):
@@ -108,7 +118,17 @@ class BaselineRun:
 
     @property
     def sliding_intervals(self):
-        return [(a, b) for kind, a, b, _ in self.segments if kind == SLIDING]
+        return [(s.t0, s.t1) for s in self.segments if s.kind == SLIDING]
+
+    def norm_at(self, t):
+        """|x(t)|, interpolated geometrically between the ends of the segment holding t."""
+        for s in self.segments:
+            if s.t0 <= t <= s.t1:
+                n0, n1 = float(np.linalg.norm(s.x0)), float(np.linalg.norm(s.x1))
+                if s.t1 == s.t0 or n0 == 0 or n1 == 0:
+                    return n0
+                return n0 * (n1 / n0) ** ((t - s.t0) / (s.t1 - s.t0))
+        raise ValueError(f"t = {t} is outside the run")
 
 
 def factorize(S):
@@ -197,16 +217,16 @@ def _event(value, direction, t0):
     return event
 
 
-def _tolerances(sys, x, cfg):
+def _tolerances(system, x, cfg):
     """Absolute tolerances of [x, J] relative to the segment's start (the motion is linear)."""
     size = float(np.abs(x).max())
-    atol = np.full(sys.n + 1, cfg.atol_scale * cfg.rtol * size)
-    atol[-1] *= size * sys.qnorm
+    atol = np.full(system.n + 1, cfg.atol_scale * cfg.rtol * size)
+    atol[-1] *= size * system.qnorm
     return atol
 
 
-def _mode_segment(sys, kind, x, t, t_end, cfg, factors, deadline):
-    A, Q, n = sys.A[kind], sys.Q, sys.n
+def _mode_segment(system, kind, x, t, t_end, cfg, factors, deadline):
+    A, Q, n = system.A[kind], system.Q, system.n
 
     def rhs(_, z):
         x_ = z[:n]
@@ -225,7 +245,7 @@ def _mode_segment(sys, kind, x, t, t_end, cfg, factors, deadline):
     up = +1 if kind == MODE1 else -1     # the direction in which g leaves this mode's region
     if factors is None:
 
-        S = sys.S
+        S = system.S
 
         def g(z):   # past a rounding band: g's noise along a tangent start is no crossing
             x_ = z[:n]
@@ -249,7 +269,7 @@ def _mode_segment(sys, kind, x, t, t_end, cfg, factors, deadline):
     if cfg.method in ("Radau", "BDF", "LSODA"):
         kw["jac"] = jac
     sol = solve_ivp(_guard(rhs, deadline), (t, t_end), np.append(x, 0.0), method=cfg.method,
-                    rtol=cfg.rtol, atol=_tolerances(sys, x, cfg), events=events, **kw)
+                    rtol=cfg.rtol, atol=_tolerances(system, x, cfg), events=events, **kw)
     if sol.status == -1:
         raise RuntimeError(f"solve_ivp {cfg.method} failed in mode {kind} at t = {t:.6g} s: "
                            f"{sol.message}")
@@ -257,9 +277,9 @@ def _mode_segment(sys, kind, x, t, t_end, cfg, factors, deadline):
     return float(sol.t[-1]), sol.y[:n, -1].copy(), float(sol.y[n, -1]), hit, sol.nfev
 
 
-def _sliding_segment(sys, x, t, t_end, cfg, deadline):
-    A1, SA1, SA2, M1, M2, D, Q, n = (sys.A[MODE1], sys.SA1, sys.SA2, sys.M1, sys.M2, sys.D,
-                                     sys.Q, sys.n)
+def _sliding_segment(system, x, t, t_end, cfg, deadline):
+    A1, SA1, SA2, M1, M2, D, Q, n = (system.A[MODE1], system.SA1, system.SA2, system.M1, system.M2, system.D,
+                                     system.Q, system.n)
 
     def weight(x_):
         d1, d2 = x_ @ SA1 @ x_, x_ @ SA2 @ x_
@@ -292,13 +312,13 @@ def _sliding_segment(sys, x, t, t_end, cfg, deadline):
     if cfg.method in ("Radau", "BDF", "LSODA"):
         kw["jac"] = jac
     sol = solve_ivp(_guard(rhs, deadline), (t, t_end), np.append(x, 0.0), method=cfg.method,
-                    rtol=cfg.rtol, atol=_tolerances(sys, x, cfg),
+                    rtol=cfg.rtol, atol=_tolerances(system, x, cfg),
                     events=[exit_to_mode1, exit_to_mode2], **kw)
     if sol.status == -1:
         raise RuntimeError(f"solve_ivp {cfg.method} failed while sliding at t = {t:.6g} s: "
                            f"{sol.message}")
     nxt = MODE1 if sol.t_events[0].size else MODE2     # which exit ended the slide
-    return float(sol.t[-1]), sys.onto_surface(sol.y[:n, -1]), float(sol.y[n, -1]), nxt, sol.nfev
+    return float(sol.t[-1]), system.onto_surface(sol.y[:n, -1]), float(sol.y[n, -1]), nxt, sol.nfev
 
 
 def simulate(A1, A2, S, C, x0, t_end, config, max_events=5000, deadline=None):
@@ -319,7 +339,7 @@ def simulate(A1, A2, S, C, x0, t_end, config, max_events=5000, deadline=None):
     config : Config
         Solver set-up.
     max_events : int
-        Cap on segments (a runaway raises RuntimeError).
+        Cap on solver calls (a runaway raises RuntimeError).
     deadline : float, optional
         ``time.process_time()`` value after which :class:`TooSlow` is raised.
 
@@ -327,37 +347,33 @@ def simulate(A1, A2, S, C, x0, t_end, config, max_events=5000, deadline=None):
     -------
     BaselineRun
     """
-    sys = _System(A1, A2, S, C)
+    system = _System(A1, A2, S, C)
     factors = None
     if config.events == "factors":
-        factors = factorize(sys.S)
+        factors = factorize(system.S)
         if factors is None:
             raise ValueError("events on the factors need a rank-2 indefinite S")
     x, t = np.asarray(x0, float).copy(), 0.0
-    kind = sys.start_motion(x)
-    J, nfev, segments = 0.0, 0, []
-    for _ in range(max_events):
-        if t >= t_end:
-            break
-        t0, norm0 = t, float(np.linalg.norm(x))
+    kind = system.start_motion(x)
+    J, nfev, segments, steps = 0.0, 0, [], 0
+    while t < t_end:
+        steps += 1                     # zero-length grazes count too: a runaway is an error
+        if steps > max_events:
+            raise RuntimeError(f"more than {max_events} segments before t = {t:.6g} s")
+        t0, x_start = t, x
         if kind == SLIDING:
-            t, x, dJ, after_slide, nf = _sliding_segment(sys, x, t, t_end, config, deadline)
+            t, x, dJ, after_slide, nf = _sliding_segment(system, x, t, t_end, config, deadline)
             hit = False
         else:
-            t, x, dJ, hit, nf = _mode_segment(sys, kind, x, t, t_end, config, factors, deadline)
+            t, x, dJ, hit, nf = _mode_segment(system, kind, x, t, t_end, config, factors, deadline)
         J, nfev = J + dJ, nfev + nf
         if t - t0 > MIN_SEGMENT * max(1.0, t0) or kind == SLIDING:
-            if segments and segments[-1][0] == kind:        # a graze splits one motion in two
-                segments[-1] = (kind, segments[-1][1], t, segments[-1][3])
+            if segments and segments[-1].kind == kind:      # a graze splits one motion in two
+                segments[-1] = Segment(kind, segments[-1].t0, t, segments[-1].x0, x)
             else:
-                segments.append((kind, t0, t, norm0))
+                segments.append(Segment(kind, t0, t, x_start, x))
         if kind == SLIDING:
             kind = after_slide
         elif hit:
-            kind = sys.next_motion(kind, x)
-    else:
-        raise RuntimeError(f"more than {max_events} segments before t = {t:.6g} s")
-    if segments:                                   # close the last segment at t_end exactly
-        k, a, _, nrm = segments[-1]
-        segments[-1] = (k, a, t, nrm)
+            kind = system.next_motion(kind, x)
     return BaselineRun(J, segments, nfev)

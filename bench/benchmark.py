@@ -117,11 +117,13 @@ def cases():
     loops = ch6_loops(m, ("light", "normal"), "mB")
     out.append(Case("ch6", "ch6 scenario 1, mB, Δδ (sliding)", *loops,
                     switching_matrix(*loops, C)[0], C, np.array([1.0, 0.0, 0.0, 0.0]), 30.0))
-    # Long sliding that is not stiff: scenario 1 with δB slides for 29.4 of its 30 s (ch. 4's
-    # case slides 9.5 of 10 s, but through a −1e4 mode); it also leaves the surface briefly.
-    loops = ch6_loops(m, ("light", "normal"), "deltaB")
-    out.append(Case("ch6-slide", "ch6 scenario 1, δB, Δδ (long sliding)", *loops,
-                    switching_matrix(*loops, C)[0], C, np.array([1.0, 0.0, 0.0, 0.0]), 30.0))
+    # Long sliding: ch. 4's case over 20 s slides for 19.5 s (|x| stays above 1e-4 |x0|).
+    # Not 30 s: after 29 s it leaves the surface at a time no two simulators agree on (ours
+    # 29.09 s, solve_ivp 33.6–35.4 s by method: ill-conditioned, no fair reference). Not
+    # ch. 6's δB loops, which slide for 29 s but reach |x| < 1e-6 |x0| within 6 s.
+    ch4 = out[0]
+    out.append(Case("ch4-long", "ch4 coordinated PSS+δE, Alg. I, 20 s (long sliding)",
+                    ch4.A1, ch4.A2, ch4.S, ch4.C, ch4.x0, 20.0))
     return out
 
 
@@ -131,19 +133,12 @@ def cases():
 @dataclass
 class Reference:
     J: float
-    times: list          # the reference's switch times that matter
-    t_cut: float         # switches after this happen near x = 0 and are not compared
+    motion: object       # a baseline run close to the reference: |x(t)| along the motion
+    limit: float         # switches at |x| ≤ limit are near x = 0 and are not compared
+    times: list = None   # the reference's switch times that matter
 
-
-def significant_cut(run, x0, t_end):
-    """A time between the last switch that matters and the first one at |x| ≤ 1e-6 |x0|."""
-    limit = SIGNIFICANT * float(np.linalg.norm(x0))
-    times, norms = run.switch_times, run.switch_norms
-    for i, (t, nrm) in enumerate(zip(times, norms)):
-        if nrm <= limit:
-            before = times[i - 1] if i else 0.0
-            return (before + t) / 2
-    return t_end
+    def matters(self, t):
+        return self.motion.norm_at(t) > self.limit
 
 
 @dataclass
@@ -151,7 +146,7 @@ class Check:
     J: float
     rel_err: float
     switches: int          # all switches of the run
-    significant: int       # those before the cut
+    significant: int       # those that matter (|x| > 1e-6 |x0| along the reference motion)
     max_dt: float          # largest |Δt| against the reference's switches (nan: counts differ)
 
     @property
@@ -164,7 +159,8 @@ class Check:
 
 
 def check(J, switch_times, ref):
-    times = [t for t in switch_times if t < ref.t_cut]
+    """J's error, and the switches that matter against the reference's."""
+    times = [t for t in switch_times if ref.matters(t)]
     if len(times) == len(ref.times):
         dt = float(np.max(np.abs(np.subtract(times, ref.times)))) if times else 0.0
     else:
@@ -290,17 +286,21 @@ def main():
             cfg = bl.Config(method, 1e-13, 0.05, "quadratic", 1e-3)
             run, cpu, status = run_baseline(case, cfg, 300.0)
             cross[method] = (cfg, run, cpu, status)
-        t_cut = min((significant_cut(r, case.x0, case.t_end)
-                     for _, r, _, _ in cross.values() if r is not None), default=case.t_end)
-        ref = Reference(ours_ref.J, [t for t in ours_ref.switch_times if t < t_cut], t_cut)
+        done = [r for _, r, _, _ in cross.values() if r is not None]
+        if not done:
+            raise SystemExit(f"bench/benchmark.py: no cross-check run of case {case.key} "
+                             "finished")
+        closest = min(done, key=lambda r: abs(r.J - ours_ref.J))
+        ref = Reference(ours_ref.J, closest, SIGNIFICANT * float(np.linalg.norm(case.x0)))
+        ref.times = [t for t in ours_ref.switch_times if ref.matters(t)]
         for method, (cfg, run, cpu, status) in cross.items():
             c = check(run.J, run.switch_times, ref) if run is not None else None
             cross_rows.append((case, cfg, run, cpu, status, c))
             print(f"  cross-check {cfg.describe()}: " + (
                 status if c is None else f"J {c.J:.15g} rel. diff {c.rel_err:.1e} "
                 f"switches {c.significant}/{c.switches} Δt {c.max_dt:.1e}"), flush=True)
-        print(f"  reference J {ref.J:.15g}, {len(ref.times)} switches before t = "
-              f"{t_cut:.4g} s (of {ours_ref.n_switches})", flush=True)
+        print(f"  reference J {ref.J:.15g}, {len(ref.times)} switches at |x| > "
+              f"{SIGNIFICANT:g}|x0| (of {ours_ref.n_switches})", flush=True)
 
         print("  search:", flush=True)
         rows, passing = search(case, ref, args.quick)
@@ -371,8 +371,8 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
          + (" — **--quick smoke run**" if args.quick else "") + ". `make bench` "
          "(bench/benchmark.py; the baseline is bench/baseline.py).", "",
          f"A configuration passes when its J is within {J_BAR:g} (relative) of the reference "
-         f"(ours at sliding_rtol 1e-13) and its switches before |x| falls to "
-         f"{SIGNIFICANT:g}·|x0| match the reference's in number and within {T_BAR:g} s. "
+         f"(ours at sliding_rtol 1e-13) and its switches while ‖x‖ > "
+         f"{SIGNIFICANT:g}‖x0‖ match the reference's in number and within {T_BAR:g} s. "
          "The baseline is the fastest passing configuration of scipy's `solve_ivp` found by "
          "the search below; × ours is its time over ours (CPU and wall).", "",
          "| case | method | CPU (s) | wall (s) | × ours CPU | × ours wall | J | rel. error of J "
@@ -380,7 +380,7 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in timed_rows:
         sw = str(r["switches"]) if r["significant"] in ("", r["switches"]) else (
-            f"{r['switches']} ({r['significant']} before the cut)")
+            f"{r['switches']} ({r['significant']} while ‖x‖ > {SIGNIFICANT:g}‖x0‖)")
         L.append(f"| {r['case_title']} | {r['method']} | {r['cpu_s']:.3f} | {r['wall_s']:.3f} "
                  f"| {r['cpu_ratio']:.2f} | {r['wall_ratio']:.2f} | {r['J']:.12g} "
                  f"| {r['J_rel_err']:.1e} | {sw} | {'yes' if r['passes'] else 'no'} "
@@ -390,7 +390,7 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
         rows = [r for r in timed_rows
                 if r["case"] == case.key and r["method"].startswith("solve_ivp")]
         L.append(f"**{case.title}** (x0 = [{' '.join(f'{v:g}' for v in case.x0)}], T = {case.t_end:g} s; reference J = "
-                 f"{ref.J:.15g}, {len(ref.times)} switches before t = {ref.t_cut:.4g} s, "
+                 f"{ref.J:.15g}; {len(ref.times)} switches while ‖x‖ > {SIGNIFICANT:g}‖x0‖, "
                  f"{ours_ref.n_switches} in all; sliding "
                  f"{sum(b - a for a, b in ours_ref.sliding_intervals):.2f} s of "
                  f"{case.t_end:g} s).")
@@ -406,7 +406,7 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
                 L.append(f"- {method}: no set-up passed within the search's limits.")
         L.append("")
     L += ["## Cross-check of the reference", "",
-          "The baseline's most accurate set-ups (rtol 1e-13, atol 1e-16·|x|, max_step 0.05 s) "
+          "The baseline's most accurate set-ups (rtol 1e-13, atol 1e-16·‖x‖∞, max_step 0.05 s) "
           "against ours at sliding_rtol 1e-13.", "",
           "| case | baseline set-up | J | rel. difference | switches | max Δt (s) | CPU (s) |",
           "|---|---|---|---|---|---|---|"]
@@ -419,8 +419,8 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
     L += ["", "## Search", "",
           "Per family (method, max_step, atol, events) from the loosest rtol until one passes "
           f"(a run is stopped past {PRUNE:g}× the fastest passing CPU time so far, at least "
-          f"{MIN_BUDGET:g} s). Single runs; CPU seconds. atol = scale × rtol × |x| at each "
-          "segment's start.", "",
+          f"{MIN_BUDGET:g} s). Single runs; CPU seconds. atol = scale × rtol × ‖x‖∞ at each "
+          "segment's start; switches: those while ‖x‖ > 1e-6‖x0‖ / all.", "",
           "| case | method | rtol | atol scale | max_step | events | CPU (s) | rel. error of J "
           "| switches | max Δt (s) | status |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in search_rows:

@@ -45,7 +45,7 @@ def test_a_loop_that_never_switches_gives_the_gramian_cost(ch6_loop, ch6_models,
 def test_known_sliding_motion(events):
     run = bl.simulate(A1_2D, A2_2D, S_2D, C_2D, np.array([1.0, 0.5]), 4.0,
                       bl.Config("LSODA", 1e-12, events=events, atol_scale=1e-3))
-    assert [s[0] for s in run.segments] == [2, bl.SLIDING]
+    assert [s.kind for s in run.segments] == [2, bl.SLIDING]
     assert run.switch_times == [pytest.approx(0.5, abs=1e-9)]
     assert run.sliding_intervals[0][1] == pytest.approx(4.0)
     assert run.J == pytest.approx((1 - np.exp(-8.0)) / 2, rel=1e-9)
