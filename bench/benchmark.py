@@ -17,7 +17,7 @@ How the baseline's configuration is chosen, per case:
    CPU time of the fastest passing run so far (at least 10 s): it cannot be the fastest.
 3. Timing: ours and, per method, its fastest passing set-up, warmed, then ``--repeats``
    times each, interleaved; the chosen baseline is the one with the smallest median CPU
-   time, the other methods are its runner-ups.
+   time, the other methods are its runner-ups (one over 10× the fastest is timed once).
 
 The numbers other than times (J, errors, switches, which set-ups pass) are deterministic;
 which passing set-up is chosen depends on the timings. Writes reports/bench.md (tables) and
@@ -64,6 +64,7 @@ J_BAR = 1e-10                 # relative error of J that a configuration must me
 T_BAR = 1e-6                  # s, how far a switch time may be from the reference's
 SIGNIFICANT = 1e-6            # switches count while |x| > this × |x0|
 PRUNE = 5.0                   # a run past this × the fastest passing CPU time is stopped
+SLOW = 10.0                   # a timed method over this × the fastest is timed once
 MIN_BUDGET = 10.0             # s, CPU time every run may use
 CROSS_CHECK = ("DOP853", "LSODA", "Radau")
 
@@ -228,11 +229,16 @@ def load1():
 
 
 def time_interleaved(fns, repeats):
-    """Median CPU and wall seconds of each function, the repeats interleaved across them."""
+    """Median CPU and wall seconds of each function, the repeats interleaved across them.
+
+    ``repeats`` maps each key of ``fns`` to its number of runs.
+    """
     cpu = {k: [] for k in fns}
     wall = {k: [] for k in fns}
-    for _ in range(repeats):
+    for i in range(max(repeats.values())):
         for key, fn in fns.items():
+            if i >= repeats[key]:
+                continue
             c0, w0 = time.process_time(), time.perf_counter()
             fn()
             cpu[key].append(time.process_time() - c0)
@@ -312,9 +318,16 @@ def main():
         for _, cfg in passing:
             if not any(k != "ours" and k.method == cfg.method for k in fns):
                 fns[cfg] = (lambda cfg=cfg: bl.simulate(*case.args(), cfg))
-        results = {k: fn() for k, fn in fns.items()}            # warm-up, and the checked runs
+        results, warm = {}, {}
+        for key, fn in fns.items():                             # warm-up, and the checked runs
+            c0 = time.process_time()
+            results[key] = fn()
+            warm[key] = time.process_time() - c0
+        fastest = min(warm.values())
+        # a method over SLOW× the fastest is context, not a contender: timed once
+        reps = {k: (1 if warm[k] > SLOW * fastest else repeats) for k in fns}
         load_before = load1()
-        times = time_interleaved(fns, repeats)
+        times = time_interleaved(fns, reps)
         load_after = load1()
         ours_cpu, ours_wall = times["ours"]
         entries = [("ours (exact)", "simulate_switched, sliding_rtol 1e-11 (default)", "ours")]
@@ -328,7 +341,7 @@ def main():
             c = check(run.J, run.switch_times, ref)
             cpu, wall = times[key]
             case_rows.append({"case": case.key, "case_title": case.title, "method": label,
-                              "configuration": config, "repeats": repeats, "cpu_s": cpu,
+                              "configuration": config, "repeats": reps[key], "cpu_s": cpu,
                               "wall_s": wall, "cpu_ratio": cpu / ours_cpu,
                               "wall_ratio": wall / ours_wall, "J": c.J,
                               "J_rel_err": c.rel_err, "switches": c.switches,
