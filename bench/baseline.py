@@ -63,11 +63,11 @@ class Config:
     atol_scale: float = 1.0
 
     def describe(self):
-        """The set-up in words, e.g. ``LSODA, rtol 1e-11, atol 1e-11·‖x‖∞, no max_step, ...``."""
+        """The set-up in words: ``LSODA, rtol 1e-11, atol 1e-11·‖x‖∞, no max_step, ...``."""
         step = "no max_step" if self.max_step is None else f"max_step {self.max_step:g} s"
         ev = "events on xᵀSx" if self.events == "quadratic" else "events on the factors of xᵀSx"
-        return (f"{self.method}, rtol {self.rtol:.0e}, atol {self.atol_scale * self.rtol:.0e}·‖x‖∞,"
-                f" {step}, {ev}")
+        atol = self.atol_scale * self.rtol
+        return f"{self.method}, rtol {self.rtol:.0e}, atol {atol:.0e}·‖x‖∞, {step}, {ev}"
 
 
 class TooSlow(Exception):
@@ -278,8 +278,8 @@ def _mode_segment(system, kind, x, t, t_end, cfg, factors, deadline):
 
 
 def _sliding_segment(system, x, t, t_end, cfg, deadline):
-    A1, SA1, SA2, M1, M2, D, Q, n = (system.A[MODE1], system.SA1, system.SA2, system.M1, system.M2, system.D,
-                                     system.Q, system.n)
+    A1, SA1, SA2, M1, M2 = system.A[MODE1], system.SA1, system.SA2, system.M1, system.M2
+    D, Q, n = system.D, system.Q, system.n
 
     def weight(x_):
         d1, d2 = x_ @ SA1 @ x_, x_ @ SA2 @ x_

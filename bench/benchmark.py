@@ -12,16 +12,17 @@ How the baseline's configuration is chosen, per case:
 2. Search: every family (method × max_step × atol × kind of event) from the loosest rtol
    (1e-8) to the tightest (1e-13), stopping at the first rtol that passes — it is the
    family's fastest passing one. Passing means the same number of switches as the reference
-   among those that matter (before |x| falls below 1e-6 |x0|), switch times within 1e-6 s,
+   among those that matter (while |x| > 1e-6 |x0| along the motion), switch times within 1e-6 s,
    and J within 1e-10 relative of the reference. A run is stopped once it has used 5× the
    CPU time of the fastest passing run so far (at least 10 s): it cannot be the fastest.
-3. Timing: ours and, per method, its fastest passing set-up, warmed, then ``--repeats``
+3. Timing: ours and, per method, its passing set-up with the fewest right-hand-side
+   evaluations (a deterministic stand-in for its fastest), warmed, then ``--repeats``
    times each, interleaved; the chosen baseline is the one with the smallest median CPU
    time, the other methods are its runner-ups (one over 10× the fastest is timed once).
 
-The numbers other than times (J, errors, switches, which set-ups pass) are deterministic;
-which passing set-up is chosen depends on the timings. Writes reports/bench.md (tables) and
-reports/bench.csv (timed rows), reports/bench_search.csv (every set-up tried).
+The numbers other than times (J, errors, switches, which set-ups pass, each method's set-up)
+are deterministic; which method is chosen depends on the timings. Writes reports/bench.md
+(tables), reports/bench.csv (timed rows) and reports/bench_search.csv (every set-up tried).
 
 Usage: python bench/benchmark.py [--repeats N] [--quick] [--case K ...]
 """
@@ -54,7 +55,8 @@ import baseline as bl  # noqa: E402
 from pipeline import simulate as sim  # noqa: E402
 from pipeline.design import lqr_gain, place_gain  # noqa: E402
 from pipeline.model import load_models, read_toml  # noqa: E402
-from pipeline.switching import santarelli_matrix, santarelli_vectors, switching_matrix  # noqa: E402
+from pipeline.switching import (santarelli_matrix, santarelli_vectors,  # noqa: E402
+                                switching_matrix)
 
 METHODS = ("LSODA", "DOP853", "RK45", "Radau", "BDF")     # roughly fastest first: prunes early
 RTOLS = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13)
@@ -185,7 +187,7 @@ def run_baseline(case, cfg, budget):
 
 
 def search(case, ref, quick):
-    """Rows of every set-up tried, and the passing ones as (cpu, config)."""
+    """Rows of every set-up tried, and the passing ones as (nfev, cpu, config) in search order."""
     rows, passing = [], []
     kinds = ["quadratic"] + (["factors"] if bl.factorize(case.S) is not None else [])
     rtols = RTOLS[::2] + RTOLS[-1:] if quick else RTOLS
@@ -195,7 +197,7 @@ def search(case, ref, quick):
                 for events in kinds:
                     for rtol in rtols:
                         cfg = bl.Config(method, rtol, max_step, events, atol_scale)
-                        best = min((c for c, _ in passing), default=None)
+                        best = min((c for _, c, _ in passing), default=None)
                         budget = max(MIN_BUDGET, PRUNE * best) if best else 30.0
                         run, cpu, status = run_baseline(case, cfg, budget)
                         row = {"case": case.key, "method": method, "rtol": rtol,
@@ -216,9 +218,9 @@ def search(case, ref, quick):
                               f"switches {c.significant}/{c.switches}  Δt {c.max_dt:.1e}  "
                               f"{status}", flush=True)
                         if c.passes:
-                            passing.append((cpu, cfg))
+                            passing.append((run.nfev, cpu, cfg))
                             break                  # the family's fastest passing rtol
-    return rows, sorted(passing, key=lambda p: p[0])
+    return rows, passing
 
 
 # ---------------------------------------------------------------------------------------------
@@ -315,8 +317,10 @@ def main():
         # timing: ours and each method's fastest passing set-up, warmed, interleaved
         ours = lambda: sim.simulate_switched(*case.args())
         fns = {"ours": ours}
-        for _, cfg in passing:
-            if not any(k != "ours" and k.method == cfg.method for k in fns):
+        for method in METHODS:
+            mine = [p for p in passing if p[2].method == method]
+            if mine:    # fewest rhs evaluations (deterministic), the first in search order on ties
+                cfg = min(mine, key=lambda p: p[0])[2]
                 fns[cfg] = (lambda cfg=cfg: bl.simulate(*case.args(), cfg))
         results, warm = {}, {}
         for key, fn in fns.items():                             # warm-up, and the checked runs
@@ -351,7 +355,11 @@ def main():
         if hasattr(sim, "simulate_fixed_step") and not args.quick:
             for h in (1e-4, 1e-5):          # the Simulink-like way, as context: one run each
                 c0, w0 = time.process_time(), time.perf_counter()
-                fx = sim.simulate_fixed_step(*case.args(), h)
+                try:
+                    fx = sim.simulate_fixed_step(*case.args(), h)
+                except TypeError as exc:     # context only: a changed signature skips it
+                    print(f"  fixed-step rows skipped: {exc}", flush=True)
+                    break
                 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
                 c = check(fx.J, [], ref)
                 case_rows.append({"case": case.key, "case_title": case.title,
@@ -402,7 +410,8 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
     for case, ref, ours_ref, passing in summaries:
         rows = [r for r in timed_rows
                 if r["case"] == case.key and r["method"].startswith("solve_ivp")]
-        L.append(f"**{case.title}** (x0 = [{' '.join(f'{v:g}' for v in case.x0)}], T = {case.t_end:g} s; reference J = "
+        x0 = " ".join(f"{v:g}" for v in case.x0)
+        L.append(f"**{case.title}** (x0 = [{x0}], T = {case.t_end:g} s; reference J = "
                  f"{ref.J:.15g}; {len(ref.times)} switches while ‖x‖ > {SIGNIFICANT:g}‖x0‖, "
                  f"{ours_ref.n_switches} in all; sliding "
                  f"{sum(b - a for a, b in ours_ref.sliding_intervals):.2f} s of "
@@ -434,13 +443,16 @@ def write_reports(timed_rows, search_rows, cross_rows, summaries, load_start, re
           f"(a run is stopped past {PRUNE:g}× the fastest passing CPU time so far, at least "
           f"{MIN_BUDGET:g} s). Single runs; CPU seconds. atol = scale × rtol × ‖x‖∞ at each "
           "segment's start; switches: those while ‖x‖ > 1e-6‖x0‖ / all.", "",
-          "| case | method | rtol | atol scale | max_step | events | CPU (s) | rel. error of J "
-          "| switches | max Δt (s) | status |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| case | method | rtol | atol scale | max_step | events | CPU (s) | rhs evaluations "
+          "| rel. error of J | switches | max Δt (s) | status |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in search_rows:
+        sw = f"{r['significant']}/{r['switches']}" if "switches" in r else ""
         L.append(f"| {r['case']} | {r['method']} | {r['rtol']:.0e} | {r['atol_scale']:g} | "
                  f"{r['max_step'] or 'none'} | {r['events']} | {r['cpu_s']:.3f} | "
+                 f"{r.get('nfev', '')} | "
                  f"{fmt(r.get('J_rel_err'), '.1e')} | "
-                 f"{'' if 'switches' not in r else str(r['significant']) + '/' + str(r['switches'])} "
+                 f"{sw} "
                  f"| {fmt(r.get('max_switch_dt_s'), '.1e')} | {r['status']} |")
     (out / "bench.md").write_text("\n".join(L) + "\n", encoding="utf-8")
     write_csv(out / "bench.csv", timed_rows)
