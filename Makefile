@@ -95,6 +95,7 @@ sweep-bench: $(STAMP)
 	$(PY) bench/sweep_benchmark.py
 
 # Simulator benchmark (a script, never a timed test).
+# The simulator against the best solve_ivp set-up per case (about 20 min: the search).
 bench: $(STAMP)
 	$(PY) bench/benchmark.py
 
