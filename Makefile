@@ -8,7 +8,7 @@ LIB    := $(wildcard pipeline/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
-.PHONY: all $(CHAPTERS) test golden clean browser-check notebooks bench study physics sweep sweep-bench
+.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics sweep sweep-bench
 
 EXAMPLE := reports/studies/two_points/report.html
 
@@ -66,6 +66,12 @@ notebooks: $(STAMP)
 browser-check: reports/index.html $(EXAMPLE) reports/physics/report.html
 	$(PY) tests/browser_check.py reports/index.html $(CHAPTERS:%=reports/%/report.html) \
 		$(EXAMPLE) reports/physics/report.html
+
+# Open every recording in the rerun web viewer (headless Chromium, 10-60 s each): fails on
+# a blank or error-showing viewer; the screenshots go to reports/screenshots/.
+recording-check: reports/index.html $(EXAMPLE) reports/physics/report.html
+	$(PY) tests/rerun_check.py $(foreach c,$(CHAPTERS),reports/$(c)/$(c).rrd) \
+		reports/studies/two_points/two_points.rrd
 
 # From machine data to the models, and the designs through a fault (about a minute).
 physics: reports/physics/report.html
