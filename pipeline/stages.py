@@ -135,3 +135,25 @@ def warm_imports():
     import scipy.integrate  # noqa: F401
     import scipy.linalg  # noqa: F401
     from . import chapter, figures, nonlinear, study, study_report  # noqa: F401
+    compile_kernels()
+
+
+def compile_kernels():
+    """Run the compiled simulator once on a case that modes, slides and ends on a ray (the
+    ch. 4 coordinated loops), so a fresh clone compiles its kernels here, once, not in
+    every forked worker at the same time (afterwards numba's cache makes this a few ms)."""
+    import numpy as np
+
+    from .design import lqr_gain, place_gain
+    from .model import load_models, read_toml
+    from .simulate import simulate_fixed_step, simulate_switched
+    from .switching import santarelli_matrix, santarelli_vectors
+    m = load_models(ROOT / "data/models/chapter4.toml")["coordinated_pss_deltaE"]
+    poles = [float(v) for e in read_toml(ROOT / "data/thesis/chapter4.toml")["vectors"]
+             if e["id"] == "4.6/place_poles" for v in e["printed"]]
+    A1 = m.A - m.B @ lqr_gain(m.A, m.B, np.eye(4), np.eye(2))[0]
+    A2 = m.A - m.B @ place_gain(m.A, m.B, poles)
+    M = santarelli_matrix(*santarelli_vectors(A2))
+    x0, C = np.array([0.0, 1.0, 0.0, 0.0]), m.output_row("d_omega")
+    simulate_switched(A1, A2, M, C, x0, 10.0)
+    simulate_fixed_step(A1, A2, M, C, x0, 0.1, 1e-3)
