@@ -223,7 +223,7 @@ for sc, (a, b) in SCENARIOS.items():
         art.record_sampled_switched(
             f"/scenario{sc}/{inp}", sw.t, {name: r.deviation()[:, j] for name, r in runs.items()},
             sw.sigma, sw.deviation(), (f"scenario {sc}", f"{inp} · {OUTPUT}"), physics.STATES,
-            S=S[(sc, inp)], energy_from=sw.t[k0], energy_title="J(t) = ∫ Δω² dt from clearing")
+            S=S[(sc, inp)], energy_from=sw.t[k0], energy_title="running J from clearing")
 art.record_design("Bryson LQR gains per load and input (u = −kx)",
                   {f"{load} · {inp}": d.K for (load, inp), d in designs.items()}, physics.STATES)
 art.record_design("Switching matrices (Algorithm II, C = Δω)", {

@@ -9,6 +9,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from . import figures
 from .outputs import OutputDir
 from .parallel import in_parallel
@@ -106,10 +108,12 @@ class Artifacts:
         S : array, optional
             The switching matrix the run used (Algorithm II's S or Algorithm I's M).
         window : float, optional
-            Seconds each view shows at first (default: the whole horizon).
+            At most this many seconds shown at first (default: the horizon); less when the
+            three runs settle (2 %) and stop switching earlier.
         """
         trace = exact_trace(resp, loops, S, state_names)
-        self.recording.switched_run(entity, tuple(tab), title or tab[-1], trace, window)
+        self.recording.switched_run(entity, tuple(tab), title or tab[-1], trace,
+                                    _shown(resp, loops, window))
 
     def record_sampled_switched(self, entity, t, outputs, sigma, states, tab, state_names,
                                 S=None, energy_from=0.0, energy_title=None, window=None):
@@ -157,3 +161,20 @@ class Artifacts:
             out.path("report.md").write_text(self.report.markdown(out.stage), encoding="utf-8")
             out.path("report.html").write_text(self.report.html(out.stage), encoding="utf-8")
         return out.target
+
+
+SHOW_PAST_SETTLING = 1.5    # a switched run's views show 1.5 × the longest settling time
+
+
+def _shown(resp, loops, window):
+    """Seconds a switched run's views show: ``window`` (or the horizon), cut to 1.5 × the
+    longest 2 % settling time of the run and its loops, but never before its last switch
+    nor below 1 s."""
+    limit = window if window is not None else resp.run.t_end
+    settle = [r.metrics.get("Ts2", np.nan) for r in (resp, *loops.values())
+              if hasattr(r, "metrics")]
+    settle = [t for t in settle if np.isfinite(t)]
+    if not settle:
+        return limit
+    last_switch = max(resp.run.switch_times, default=0.0)
+    return float(min(limit, max(1.0, SHOW_PAST_SETTLING * max(settle), 1.1 * last_switch)))

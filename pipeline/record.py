@@ -9,13 +9,18 @@ What a recording holds:
   three, σ as a lane logged at the exact switching instants (one state change per change of
   the motion: mode 1, mode 2, sliding), σ as a step plot with the Filippov value 1 + γ
   sampled inside each sliding interval, ``xᵀSx``, and the states, each divided by its
-  largest |value| (named with that factor) so that ΔEfd (~100) and Δδ (~1) both read;
+  largest |value| (named with that factor) so that ΔEfd (~100) and Δδ (~1) both read.
+  Views open on the first seconds that matter; a loop alone that dwarfs the switched run
+  (an unstable one) is left off the initial y range, and the title says so;
 * single loops' outputs on shared views (:meth:`Recording.output`);
 * one Markdown design document (gains and switching matrices as tables,
   :meth:`Recording.design`), shown in a ``design`` tab.
 
 Tabs are nested: ``(group, run)`` puts a run's views in a sub-tab of ``group``. The
-viewer opens on the first switched run.
+viewer opens on the first switched run, with the side panels collapsed. Sizes: one entity
+per view where the curves share a grid (rerun stores a row id and a time per row); the
+states every 20 ms and J where it grows; a view costs about four blueprint chunks, which
+the web viewer loads slowly, so a run has six views.
 """
 from __future__ import annotations
 
@@ -26,12 +31,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["RECORD_STEP", "Recording", "SwitchedTrace", "exact_trace", "sampled_trace",
-           "record_grid",
-           "running_energy", "pretty", "markdown_matrix"]
+           "record_grid", "energy_samples", "running_energy", "pretty", "markdown_matrix"]
 
 RECORD_STEP = 0.01   # s, sampling of the recorded trajectories
 STATE_STEP = 0.02    # s, sampling of the recorded states and xᵀSx (switching instants added)
-ENERGY_STEP = 0.05   # s, sampling of the recorded running J (smooth and monotone)
+ENERGY_STEP = 0.25   # s, longest gap between two recorded samples of the running J
+ENERGY_LEVELS = 200  # J is recorded each time it has grown by 1/200 of its final value
 SLIDING = 0          # segment kind of a sliding motion (pipeline.simulate.SLIDING)
 # switched run, loop of σ = 1, loop of σ = 2, sliding; then colours for further series
 COLORS = [(20, 20, 20), (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40),
@@ -39,7 +44,7 @@ COLORS = [(20, 20, 20), (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39,
 PRETTY = {"d_delta": "Δδ", "d_omega": "Δω", "d_Eq": "ΔE′q", "d_Efd": "ΔEfd",
           "deltaB": "δB", "deltaE": "δE"}
 _NAMES = re.compile(r"(?<![\w])(" + "|".join(PRETTY) + r")(?![\w])")
-OFF_SCALE = 5.0      # a loop alone this many times larger than the switched run is off scale
+OFF_SCALE = 50.0     # a loop alone this many times larger than the switched run is off scale
 
 
 def pretty(name):
@@ -64,7 +69,7 @@ class SwitchedTrace:
     labels : list of str
         Names of the k columns of ``y``: loop of σ = 1, loop of σ = 2, ``"switched"``.
     t_energy, energy : array, array (len(t_energy) × k)
-        The running ``J(t) = ∫₀ᵗ y² dt`` of the same runs on a coarser grid.
+        The running ``J(t) = ∫₀ᵗ y² dt`` of the same runs, sampled where it grows.
     changes : tuple of arrays
         ``(times, kinds)``: the start of every stretch of the motion, kind 1, 2 or 0
         (sliding). Consecutive kinds differ: one entry per switch after the first.
@@ -95,7 +100,7 @@ class SwitchedTrace:
     state_names: list
     g: np.ndarray | None
     t_end: float
-    energy_title: str = "J(t) = ∫₀ᵗ y² dt"
+    energy_title: str = "running J = ∫₀ᵗ y² dt"
 
     @property
     def n_switches(self):
@@ -138,7 +143,8 @@ def exact_trace(resp, loops, S=None, state_names=(), step=RECORD_STEP,
         instant is added to both grids.
     energy_step, fine_step : float
         The running J is integrated (trapezoid) on a ``fine_step`` grid with the
-        switching instants, and recorded every ``energy_step``.
+        switching instants, and recorded where it has grown by 1/:data:`ENERGY_LEVELS` of
+        its final value, and at least every ``energy_step`` (:func:`energy_samples`).
 
     Uses only the run's public API: ``segments()``, ``switch_times``, ``sigma``,
     ``states``, ``outputs``, ``t_end``.
@@ -148,18 +154,17 @@ def exact_trace(resp, loops, S=None, state_names=(), step=RECORD_STEP,
     starts = np.array([s[1] for s in segments], float)
     kinds = np.array([s[0] for s in segments], int)
     t = record_grid(run.t_end, run.switch_times, step)
-    t_energy = record_grid(run.t_end, (), energy_step)
+    fine = record_grid(run.t_end, run.switch_times, fine_step)
     runs = {**loops, "switched": resp}
     Y = np.full((t.size, len(runs)), np.nan)
-    J = np.full((t_energy.size, len(runs)), np.nan)
+    J = np.full((fine.size, len(runs)), np.nan)
     for k, r in enumerate(runs.values()):
         # a loop alone may run over a shorter horizon than the switched run (an unstable one)
         end = r.run.t_end
         Y[t <= end, k] = r.run.outputs(t[t <= end])[:, 0]
-        fine = record_grid(end, run.switch_times if r is resp else (), fine_step)
-        inside = t_energy <= end
-        J[inside, k] = np.interp(t_energy[inside], fine,
-                                 running_energy(fine, r.run.outputs(fine)[:, 0]))
+        J[fine <= end, k] = running_energy(fine[fine <= end],
+                                           r.run.outputs(fine[fine <= end])[:, 0])
+    keep = energy_samples(fine, J, energy_step)
     t_x = record_grid(run.t_end, run.switch_times, state_step)
     X = resp.states(t_x) if hasattr(resp, "states") else run.states(t_x)
     g = None
@@ -168,7 +173,7 @@ def exact_trace(resp, loops, S=None, state_names=(), step=RECORD_STEP,
         Xs = run.states(t_x)[:, :S.shape[0]]    # a step disturbance's extra state: S is 0 there
         g = np.einsum("ij,jk,ik->i", Xs, S, Xs)
     names = list(state_names) or [f"x{j + 1}" for j in range(X.shape[1])]
-    return SwitchedTrace(t, Y, list(runs), t_energy, J, (starts, kinds),
+    return SwitchedTrace(t, Y, list(runs), fine[keep], J[keep], (starts, kinds),
                          _sliding_samples(run, segments, step), t_x, X, names, g,
                          float(run.t_end))
 
@@ -197,6 +202,25 @@ def sampled_trace(t, outputs, sigma, X, state_names, S=None, energy_from=0.0,
     return SwitchedTrace(t[keep], Y[keep], list(outputs), t[keep], J[keep],
                          (t[change], sigma[change].astype(int)), (np.empty(0), np.empty(0)),
                          t[keep], X[keep], list(state_names), g, float(t[-1]))
+
+
+def energy_samples(t, J, longest=ENERGY_STEP, levels=ENERGY_LEVELS):
+    """Indices of the samples of the running J (columns of ``J`` on ``t``, NaN past a
+    run's end) worth recording: J is monotone, so a sample each time a column has grown by
+    ``1/levels`` of its final value, at least one every ``longest`` s, and each column's
+    last sample draw it to within ``1/levels``."""
+    keep = [np.array([0, t.size - 1]),
+            np.searchsorted(t, np.arange(0.0, t[-1], longest))]
+    for col in J.T:
+        finite = np.nonzero(np.isfinite(col))[0]
+        if finite.size == 0:
+            continue
+        last = finite[-1]
+        keep.append([last])
+        if col[last] > 0:
+            level = np.floor(col[:last + 1] * levels / col[last])
+            keep.append(np.nonzero(np.diff(level))[0] + 1)
+    return np.unique(np.concatenate(keep).astype(int))
 
 
 def _sliding_samples(run, segments, step):
@@ -306,7 +330,7 @@ class Recording:
         """A switched run's tab (see the module docstring). ``tab``: ``(group, run)``;
         ``title`` prefixes every view title (short: ``"mB · Δδ"``); ``window``: seconds
         shown at first (default: the horizon)."""
-        labels = trace.labels
+        labels = [pretty(label) for label in trace.labels]
         loops = labels[:-1]
         colors = COLORS[1:len(labels)] + [COLORS[0]]        # the switched run black, on top
         widths = [1.0] * len(loops) + [2.0]
@@ -351,8 +375,8 @@ class Recording:
         bottom.append(view("plot", "states", "states, each ÷ its max |x|"))
         stack = _Stack((
             _Stack((view("plot", "y", "y: switched and each loop alone" + off(y_off), y_axis),
-                    view("plot", "J", trace.energy_title + off(j_off), j_axis)), (2.0, 1.0),
-                   horizontal=True),
+                    view("plot", "J", trace.energy_title + (" (zoomed)" if j_off else ""),
+                         j_axis)), (2.0, 1.0), horizontal=True),
             view("lane", "sigma_lane", f"σ: {trace.n_switches} switches{slide}"),
             _Stack(tuple(bottom), horizontal=True)), (3.0, 1.0, 2.0))
         self._tab(tab).parts.append(stack)
@@ -370,7 +394,8 @@ class Recording:
     def design(self, title, matrices, columns=None, note="", entity="/design"):
         """A section of the design document: ``matrices`` ``{name: array}``; consecutive
         one-row arrays (gains) share one table, other arrays get a table each."""
-        lines = [f"## {title}"] + ([note] if note else [])
+        lines = [f"## {pretty(title)}"] + ([note] if note else [])
+        matrices = {pretty(name): M for name, M in matrices.items()}
         rows = []
 
         def flush():
@@ -490,7 +515,6 @@ class Recording:
         stream.flush()
         stream.disconnect()
 
-
     def _items_with_outputs(self):
         """The logged items, then the single loops' outputs: one entity per view when its
         curves share their grid (smaller file), else one entity per curve."""
@@ -500,10 +524,11 @@ class Recording:
             t0 = curves[0][1]
             if all(np.array_equal(t, t0) for _, t, _ in curves):
                 yield _Data("series", origin, (t0, np.column_stack([y for *_, y in curves]),
-                                               [n for n, *_ in curves], colors, False, None))
+                                               [pretty(n) for n, *_ in curves], colors, False,
+                                               None))
                 continue
             for (name, t, y), c in zip(curves, colors):
-                yield _Data("series", f"{origin}/{name}", (t, y[:, None], [name], [c],
+                yield _Data("series", f"{origin}/{name}", (t, y[:, None], [pretty(name)], [c],
                                                            False, None))
 
 

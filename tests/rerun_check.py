@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-MAX_TITLE = 60                   # characters a view title may have
+MAX_TITLE = 80                   # characters a view title may have (a wide view's)
 WINDOW = (1600, 900)
 POLL = 5.0                       # s between screenshots while the viewer loads
 WELCOME_BLUE = (24, 106, 221)    # the selected "Welcome to rerun" entry of the welcome page
@@ -97,11 +97,15 @@ def _first(row, column):
 
 
 # -- what the viewer shows -----------------------------------------------------------------
-def classify(png):
-    """``"blank"``, ``"welcome"``, ``"error"``, ``"loading"`` or ``"loaded"``."""
+def pixels(png):
     from PIL import Image
     import io
-    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+
+def classify(png):
+    """``"blank"``, ``"welcome"``, ``"error"``, ``"loading"`` or ``"loaded"``."""
+    rgb = pixels(png)
     if rgb.std() < 3:
         return "blank"
     near = lambda colour, tol: int((np.abs(rgb - colour).max(axis=2) <= tol).sum())
@@ -111,8 +115,9 @@ def classify(png):
         return "error"
     mx, mn = rgb.max(axis=2), rgb.min(axis=2)
     coloured = ((mx - mn) > 60).mean()          # plotted curves, lanes: saturated pixels
+    text = (mx < 80).mean()                     # a text document: dark glyphs
     white = (mn >= 254).mean()                  # the views' background
-    return "loaded" if white > 0.3 and coloured > 0.002 else "loading"
+    return "loaded" if white > 0.3 and (coloured > 0.002 or text > 0.005) else "loading"
 
 
 def render(path, shot, timeout):
@@ -147,8 +152,9 @@ def render(path, shot, timeout):
 
 
 def poll(port, shot, timeout):
-    """Screenshots every :data:`POLL` s; done at the second "loaded" in a row (the views
-    have drawn and settled), or at an error, or after ``timeout`` s."""
+    """Screenshots every :data:`POLL` s; done at an error, or when two screenshots in a
+    row are "loaded" and the same (the data has arrived and the views have settled), or
+    after ``timeout`` s."""
     deadline = time.monotonic() + timeout
     pages = []
     while not pages and time.monotonic() < deadline:
@@ -173,9 +179,10 @@ def poll(port, shot, timeout):
         png = base64.b64decode(reply["result"]["data"])
         shot.write_bytes(png)
         state = classify(png)
-        if state == "error" or (state == "loaded" and previous == "loaded"):
+        if state == "error" or (state == "loaded" and previous is not None and
+                                np.abs(pixels(png) - previous).mean() < 0.5):
             break
-        previous = state
+        previous = pixels(png) if state == "loaded" else None
     ws.close()
     return state
 

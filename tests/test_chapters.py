@@ -29,7 +29,7 @@ CHAPTERS = {
                    "hard_cases.csv": ["item"],
                    "hard_cases_by_item.csv": ["item"]},
         "figures": 10, "states": 10, "sigmas": 10, "min_reproduced": 150,
-        "points": {"/coordinated/d_omega/J": 201, "/upfc/mB/J": 801},   # every 50 ms
+        "points": {},
         "entities": ["/pss/Sw2/d_delta/sigma_lane", "/upfc/mB/y",
                      "/coordinated/d_omega/sigma_lane", "/design"],
         "printed": {r"4\.[2356]/": 221, r"T4\.[589]/": 31},
@@ -46,7 +46,7 @@ CHAPTERS = {
                    "kdeltaE_readings.csv": ["reading"],
                    "switching_events.csv": ["experiment"]},
         "figures": 6, "states": 8, "sigmas": 8, "min_reproduced": 150,
-        "points": {"/I.ii/mB/mE/J": 601, "/noise/deltaB": 1001},
+        "points": {"/noise/deltaB": 1001},
         "entities": ["/I.i/mB/deltaB/sigma_lane", "/I.ii/deltaB/deltaE/states", "/noise/mE",
                      "/design"],
         "printed": {r"(5\.2|L)/": 68, r"S/": 96, r"T5\.5/": 24},
@@ -57,7 +57,7 @@ CHAPTERS = {
                    "mp_ts_j_6_8-6_13.csv": ["input", "output", "system"],
                    "switching_events.csv": ["experiment"]},
         "figures": 18, "states": 24, "sigmas": 24, "min_reproduced": 400,
-        "points": {"/switched/scenario2/deltaB/d_delta/J": 601, "/individual/light/d_delta": 3001},
+        "points": {"/individual/light/d_delta": 3001},
         "entities": ["/switched/scenario1/mB/d_delta/sigma_lane", "/individual/heavy/d_omega",
                      "/design"],
         "printed": {r"T6\.[4-7]/": 48, r"S\d/": 24 * 16},
@@ -76,7 +76,7 @@ CHAPTERS = {
                    "switching_search_7_3.csv": ["matrix", "plant", "A1 gain", "A2 gain",
                                                 "output", "T0 convention"]},
         "figures": 14, "states": 8, "sigmas": 8, "min_reproduced": 60,
-        "points": {"/switched/caseIII/d_omega/J": 601, "/designs/heavy/d_omega": 3001},
+        "points": {"/designs/heavy/d_omega": 3001},
         "entities": ["/switched/caseI/d_delta/sigma_lane", "/designs/heavy/d_omega",
                      "/design"],
         "printed": {r"7\.2/": 36, r"S_d[dw]/": 6 * 16},
@@ -177,7 +177,7 @@ def test_recording_reads_back(fresh, chapter):
         assert entity in entities, entity
     assert len([e for e in entities if e.endswith("/states")]) == spec["states"]
     assert len([e for e in entities if e.endswith("/sigma_lane")]) == spec["sigmas"]
-    for entity, points in spec["points"].items():              # horizon / step + 1
+    for entity, points in spec["points"].items():              # single loops: every 10 ms
         assert series[entity] == points, entity
     verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify",
                              str(rrd)], capture_output=True, text=True)

@@ -192,3 +192,15 @@ def test_rewriting_gives_the_same_recording(written, tmp_path):
 def test_pretty_names_inside_titles():
     assert pretty("mB / deltaB · d_omega") == "mB / δB · Δω"
     assert pretty("deltaBx") == "deltaBx"
+
+
+def test_running_J_samples_draw_J_to_one_level(written):
+    from pipeline.record import ENERGY_LEVELS, running_energy, energy_samples, record_grid
+    _, runs, _ = written
+    sw = runs[("deltaB", "d_omega")][0]       # settles within a second: J rises steeply
+    fine = record_grid(sw.run.t_end, sw.run.switch_times, 1e-3)
+    J = running_energy(fine, sw.run.outputs(fine)[:, 0])[:, None]
+    keep = energy_samples(fine, J)
+    assert keep.size < fine.size / 20
+    drawn = np.interp(fine, fine[keep], J[keep, 0])
+    assert np.abs(drawn - J[:, 0]).max() <= J[-1, 0] / ENERGY_LEVELS
