@@ -406,6 +406,9 @@ def run_study(study, progress=False):
     """
     say = (lambda msg: print(f"[{study.name}] {msg}", file=sys.stderr, flush=True)) \
         if progress else (lambda msg: None)
+    if progress:
+        from . import progress as bars
+        bars.set_context(study.name)        # the switched runs' bar names the study too
     _check_names(study)
     designs = {}
     for loop in study.loops:
