@@ -248,24 +248,40 @@ class Run:
 
 
 def _propagate_on(A, x0, offsets):
-    """``expm(A τ) x0`` for sorted offsets τ; uniform offsets use one exponential."""
+    """``expm(A τ) x0`` for sorted offsets τ.
+
+    The offsets are split into runs of equal spacing (a uniform grid, with the switching
+    instants a recording inserts breaking it into a few runs); each run costs two
+    exponentials (its start and its step), whatever its length.
+    """
     offsets = np.asarray(offsets, float)
     if offsets.size == 0:
         return np.empty((0, x0.size))
+    if offsets.size <= 2:
+        return np.array([expm(A * tau) @ x0 for tau in offsets])
     d = np.diff(offsets)
-    if offsets.size > 2 and np.allclose(d, d[0], rtol=1e-9, atol=1e-15):
-        X = np.empty((offsets.size, x0.size))
-        X[0] = expm(A * offsets[0]) @ x0
-        Phi = expm(A * d[0])
-        # Doubling: rows [k, 2k) = Phi^k applied to rows [0, k).
-        k, P = 1, Phi
-        while k < offsets.size:
-            m = min(k, offsets.size - k)
-            X[k:k + m] = X[:m] @ P.T
-            P = P @ P
-            k *= 2
-        return X
-    return np.array([expm(A * tau) @ x0 for tau in offsets])
+    change = np.nonzero(~np.isclose(d[1:], d[:-1], rtol=1e-9, atol=1e-15))[0] + 1
+    bounds = np.concatenate([[0], change, [d.size]])
+    X = np.empty((offsets.size, x0.size))
+    for a, b in zip(bounds[:-1], bounds[1:]):       # d[a:b] equal: offsets a..b
+        X[a:b + 1] = _propagate_uniform(A, x0, offsets[a:b + 1])
+    return X
+
+
+def _propagate_uniform(A, x0, offsets):
+    """:func:`_propagate_on` for equally spaced offsets (at least two): one exponential for
+    the start, one for the step, then doubling."""
+    X = np.empty((offsets.size, x0.size))
+    X[0] = expm(A * offsets[0]) @ x0
+    P = expm(A * (offsets[1] - offsets[0]))
+    # Doubling: rows [k, 2k) = Phi^k applied to rows [0, k).
+    k = 1
+    while k < offsets.size:
+        m = min(k, offsets.size - k)
+        X[k:k + m] = X[:m] @ P.T
+        P = P @ P
+        k *= 2
+    return X
 
 
 # ---- event scanner ---------------------------------------------------------------------------
