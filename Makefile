@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-LIB    := $(wildcard pipeline/*.py)
+LIB    := $(wildcard pipeline/*.py pipeline/*/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 

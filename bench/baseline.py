@@ -1,6 +1,6 @@
 """The benchmark's peer: the switched system as a careful scipy user would simulate it.
 
-Everything here is its own code path: nothing from ``pipeline.simulate`` is used.
+Everything here is its own code path: nothing from ``pipeline.control.simulate`` is used.
 
 * Modes: ``solve_ivp`` on ``z = [x, J]`` with ``dx/dt = A_σ x`` and ``dJ/dt = xᵀQx``
   (``Q = CᵀC``), an analytic Jacobian (used by Radau, BDF and LSODA), and a terminal event

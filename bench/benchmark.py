@@ -1,6 +1,6 @@
 """Simulator benchmark on the thesis's own switched cases (`make bench`; a script, never a test).
 
-Per case: our simulator (``pipeline.simulate.simulate_switched``, its public API only) against
+Per case: our simulator (``pipeline.control.simulate.simulate_switched``, its public API only) against
 the best configuration of scipy's ``solve_ivp`` that a careful user would find, written on its
 own code path (bench/baseline.py: events on xᵀSx or on its factors, J as an extra state, its
 own Filippov sliding).
@@ -52,10 +52,11 @@ import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
 import baseline as bl  # noqa: E402
-from pipeline import simulate as sim  # noqa: E402
-from pipeline.design import lqr_gain, place_gain  # noqa: E402
-from pipeline.model import load_models, read_toml  # noqa: E402
-from pipeline.switching import (santarelli_matrix, santarelli_vectors,  # noqa: E402
+from pipeline.control import simulate as sim  # noqa: E402
+from pipeline.control.design import lqr_gain, place_gain  # noqa: E402
+from pipeline.io.model_file import load_models
+from pipeline.io.values import read_toml# noqa: E402
+from pipeline.control.switching import (santarelli_matrix, santarelli_vectors,  # noqa: E402
                                 switching_matrix)
 
 METHODS = ("LSODA", "DOP853", "RK45", "Radau", "BDF")     # roughly fastest first: prunes early

@@ -17,14 +17,14 @@ import time
 from pathlib import Path
 
 import pipeline  # noqa: F401  (sets the thread variables too)
-from pipeline.outputs import write_atomically
-from pipeline.sweep import evaluate_batch, load_sweep, run_sweep, tasks, _spec
+from pipeline.runtime.outputs import write_atomically
+from pipeline.sweep.run import evaluate_batch, load_sweep, run_sweep, tasks, _spec
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def warm(client, sweep):
-    from pipeline.physics import load_plant
+    from pipeline.physics.plant import load_plant
     base = load_plant(sweep.plant_file, sweep.plant)
     _, point, inp, pair = tasks(sweep)[0]
     spec = _spec(sweep, base, point, inp, pair)

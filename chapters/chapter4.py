@@ -23,14 +23,15 @@
 import numpy as np
 import pandas as pd
 
-from pipeline import figures, metrics
-from pipeline.chapter import ChapterRun, experiment_name
-from pipeline.compare import count_reproduced, parse_printed
-from pipeline.design import (diagonal_q_for_gain, fit_input_to_gains, lqr_gain, place_gain,
+from pipeline.present import figures
+from pipeline.control import metrics
+from pipeline.replication.chapter import ChapterRun, experiment_name
+from pipeline.replication.compare import count_reproduced, parse_printed
+from pipeline.control.design import (diagonal_q_for_gain, fit_input_to_gains, lqr_gain, place_gain,
                              precision_box, r_for_pair_real_part)
-from pipeline.simulate import simulate_fixed_step, simulate_switched
+from pipeline.control.simulate import simulate_fixed_step, simulate_switched
 from pipeline.study import Lqr, design_loop, single_response, switched_responses
-from pipeline.switching import (fit_gain_difference_form, fit_master_gain,
+from pipeline.control.switching import (fit_gain_difference_form, fit_master_gain,
                                 kept_poles_from_vectors, santarelli_matrix, santarelli_vectors,
                                 switching_matrix)
 
@@ -122,7 +123,7 @@ best = search_df.sort_values(["P_reproduced", "P_worst"], ascending=[False, True
 art.add_table("pss_weight_search", search_df.drop(columns=["_K", "_P", "_E", "_K2"]),
               "§4.2: weight families for K1 — R puts the oscillatory pair at the printed real "
               "part; how many printed P and K2 entries each reproduces (the best P is used)",
-              "pipeline.design.r_for_pair_real_part")
+              "pipeline.control.design.r_for_pair_real_part")
 K1_pss, K2_pss = best["_K"], best["_K2"]
 A1_pss, A2_pss = pss.A - B_pss @ K1_pss, pss.A - B_pss @ K2_pss
 art.report.text(f"**§4.2 K1.** Weights used: {best['weights']}, R = {best['R']:.6g} "
@@ -181,7 +182,7 @@ art.add_table("pss_kept_pole_readings", pd.DataFrame(kept_rows),
               "fitted Q): K1 = place(A, B, [printed moved pair, kept]), K2 = place(A, B, "
               "[kept, printed ±1]); F from that K2; S with that K2 and with the printed K2. "
               "The F1/F2 counts of a row that used F1 or F2 are not independent",
-              "pipeline.switching.kept_poles_from_vectors")
+              "pipeline.control.switching.kept_poles_from_vectors")
 read = kept_read["F1, F2"]
 
 # What the printed S matrices say about K1 when nothing else is assumed: a 4-parameter fit
@@ -295,25 +296,25 @@ robust["J spread over tolerances"] = robust.groupby(["law", "output"])["J"].tran
 art.add_table("pss_switched_sensitivity", robust, "§4.2: J of the switched PSS runs for three "
               "sliding tolerances — a large spread means the switched motion amplifies "
               "rounding (its Mp, Ts and J are then not robust numbers)",
-              "pipeline.simulate.simulate_switched")
+              "pipeline.control.simulate.simulate_switched")
 t = pss_runs[("K1", "d_delta")].t
 art.add_figure("fig4_4_pss", figures.response_grid,
                ([(f"{out[2:]} experiment", out, {lab: pss_runs[(lab, out)].y
                                                  for lab in ("K1", "Sw1", "Sw2")})
                  for out in EXPERIMENTS], t, T_SHOW, "PSS: LQR K1, Sw1 (Alg. II), Sw2 (Alg. I)"),
                "Fig. 4.4: Δδ and Δω for K1 and both switching laws",
-               "pipeline.simulate.simulate_switched")
+               "pipeline.control.simulate.simulate_switched")
 art.add_figure("fig4_5_pss_place", figures.response_grid,
                ([(f"{out[2:]} experiment", out, {"K2 (place, unstable)": pss_runs[("K2", out)].y})
                  for out in EXPERIMENTS], pss_runs[("K2", "d_delta")].t, 3.0, "PSS: K2 alone"),
                "Fig. 4.5: the pole-placement loop alone (eigenvalue +1: unstable)",
-               "pipeline.simulate.simulate_linear")
+               "pipeline.control.simulate.simulate_linear")
 for n, out in ((6, "d_delta"), (7, "d_omega")):
     art.add_figure(f"fig4_{n}_pss_sigma_{out}", figures.sigma_grid,
                    ([(f"{law} {out[2:]}", pss_runs[(law, out)].run.sigma(t))
                      for law in ("Sw1", "Sw2")], t, T_SHOW, f"σ(t), {out[2:]} experiment"),
                    f"Fig. 4.{n}: switching signals of Sw1 and Sw2, {out[2:]} experiment",
-                   "pipeline.simulate.Run.sigma")
+                   "pipeline.control.simulate.Run.sigma")
 for key in ("K1", "Sw1", "Sw2"):
     for out in EXPERIMENTS:
         for q in ("Mp", "Ts2"):
@@ -336,7 +337,7 @@ for inp in UPFC_INPUTS:
 which = pd.DataFrame(which_output)
 art.add_table("upfc_S_output", which, "§4.3: printed S entries reproduced with C = Δδ and "
               "with C = Δω (the text does not say which output S is for)",
-              "pipeline.switching.switching_matrix")
+              "pipeline.control.switching.switching_matrix")
 S_output = {inp: which[which.matrix == f"4.3/S/{inp}"].sort_values(
     ["reproduced", "worst diff/tol"], ascending=[False, True]).iloc[0]["output"]
     for inp in UPFC_INPUTS}
@@ -399,7 +400,7 @@ art.add_table("upfc_B_within_print", box, "§4.3: the input column of B fitted w
               "printed digits to the printed K1 (R = 1) and K2 (R = 0.01) — position −1…1 "
               "across the interval; S from the fitted column is an independent check (S was "
               "not used); the last two columns test whether the printed S can come from the "
-              "printed K1, K2 at all (any B, C, T0)", "pipeline.design.fit_input_to_gains")
+              "printed K1, K2 at all (any B, C, T0)", "pipeline.control.design.fit_input_to_gains")
 
 # A box reading stands for an input only if its one column reproduces all eight printed
 # gain entries (a reading of the whole item, not entry by entry).
@@ -444,12 +445,12 @@ for n, pair_inputs in ((10, UPFC_INPUTS[:2]), (11, UPFC_INPUTS[2:])):
                                        "Switch K1 and K2": upfc_runs[(inp, "switch")].y})
                      for inp in pair_inputs], t_fault, T_SHOW + 1, "UPFC: Δω after the fault at 1 s"),
                    f"Fig. 4.{n}: Δω for K1, K2 and the switched loop ({', '.join(pair_inputs)})",
-                   "pipeline.simulate.simulate_switched")
+                   "pipeline.control.simulate.simulate_switched")
     art.add_figure(f"fig4_{n + 2}_upfc_sigma", figures.sigma_grid,
                    ([(inp, upfc_runs[(inp, "switch")].run.sigma(t_upfc)) for inp in pair_inputs],
                     t_fault, T_SHOW + 1, "σ(t) after the fault"),
                    f"Fig. 4.{n + 2}: switching signals ({', '.join(pair_inputs)})",
-                   "pipeline.simulate.Run.sigma")
+                   "pipeline.control.simulate.Run.sigma")
 for inp in UPFC_INPUTS:
     for k in ("K1", "K2", "switch"):
         m = upfc_runs[(inp, k)].metrics
@@ -470,7 +471,7 @@ cand["printed / candidate"] = cand["printed"] / cand["Mp^2*Ts2"]
 art.add_table("table4_5_candidates", cand, "Table 4.5: the proposed row read as Mp²·Ts of "
               "the switched Δω response (unit disturbance); if the reading holds, "
               "printed/candidate is the same number (the squared fault size) for every input",
-              "pipeline.metrics")
+              "pipeline.control.metrics")
 for e in run.printed_list("tables"):
     if e["table"] != "4.5":
         continue
@@ -529,12 +530,12 @@ art.add_figure("fig4_14_coordinated", figures.response_grid,
                                                  "Switch (Alg. I)": coord_runs[("switch", out)].y})
                  for out in EXPERIMENTS], t, 3.0, "Coordinated PSS + δE"),
                "Figs 4.14–4.15: Δδ and Δω, LQR K1 and the Algorithm I switched loop",
-               "pipeline.simulate.simulate_switched")
+               "pipeline.control.simulate.simulate_switched")
 art.add_figure("fig4_16_coordinated_sigma", figures.sigma_grid,
                ([(f"{out[2:]} experiment", coord_runs[("switch", out)].run.sigma(t))
                  for out in EXPERIMENTS], t, 3.0, "σ(t), coordinated"),
                "Fig. 4.16: switching signals of the coordinated switched loop",
-               "pipeline.simulate.Run.sigma")
+               "pipeline.control.simulate.Run.sigma")
 
 fixed_runs = {(out, h): simulate_fixed_step(A1c, A2c, Mc, coord.output_row(out), x0, T_END, h)
               for out, x0 in EXPERIMENTS.items() for h in FIXED_STEPS}
@@ -590,7 +591,7 @@ defs = pd.DataFrame(definitions)
 art.add_table("table4_8_4_9_definitions", defs,
               "Tables 4.8/4.9: which definition of Mp and Ts, and which reading (printed K1; "
               "Simulink-like fixed-step runs of the switched loop), reproduces each printed "
-              "cell", "pipeline.metrics")
+              "cell", "pipeline.control.metrics")
 ts_cells = defs[defs.definition.str.contains("band") & ~defs.definition.str.contains("(",
                                                                                    regex=False)]
 band_fits = {d: int((g.verdict == "reproduced").sum()) for d, g in ts_cells.groupby(
@@ -619,14 +620,14 @@ for out, x0 in EXPERIMENTS.items():
 art.add_table("coordinated_exact_vs_fixed_step", pd.DataFrame(fixed),
               "Coordinated switched loop: the exact simulator (Filippov sliding) beside "
               "Simulink-like fixed-step runs, which chatter where the exact motion slides",
-              "pipeline.simulate.simulate_fixed_step")
+              "pipeline.control.simulate.simulate_fixed_step")
 run.add_switching_events({**{k: v for k, v in pss_runs.items() if k[0] in LAWS},
                           **{k: v for k, v in upfc_runs.items() if k[1] == "switch"},
                           **{k: v for k, v in coord_runs.items() if k[0] == "switch"}})
 art.add_table("performance", pd.DataFrame(
     [{"study": s, "run": experiment_name(k), **r.metrics} for s, runs in (("pss", pss_runs), ("upfc", upfc_runs),
                                                           ("coordinated", coord_runs))
-     for k, r in runs.items()]), "Mp, Ts and J of every run", "pipeline.metrics")
+     for k, r in runs.items()]), "Mp, Ts and J of every run", "pipeline.control.metrics")
 
 # %% [markdown]
 # ## The hard cases (issue 14): what was tried on each, and what the readings reproduce
@@ -659,7 +660,7 @@ art.add_table("hard_cases", pd.DataFrame(hard),
 art.add_table("hard_cases_by_item", by_item.reset_index(),
               "Differing rows per printed item: how many a reading reproduces and how many "
               "are explained (a reading, or the cause stated in the item's differs_note)",
-              "pipeline.compare.Ledger.table")
+              "pipeline.replication.compare.Ledger.table")
 
 # %%
 comparison = run.finish()

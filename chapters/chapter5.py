@@ -23,13 +23,16 @@
 import numpy as np
 import pandas as pd
 
-from pipeline import figures, implied, metrics, stochastic
-from pipeline.chapter import ChapterRun
-from pipeline.design import kalman_gain, lqg_loop, lqr_gain
-from pipeline.simulate import simulate_fixed_step
-from pipeline.compare import count_reproduced, parse_printed
+from pipeline.present import figures
+from pipeline.replication import implied
+from pipeline.control import metrics
+from pipeline.control import stochastic
+from pipeline.replication.chapter import ChapterRun
+from pipeline.control.design import kalman_gain, lqg_loop, lqr_gain
+from pipeline.control.simulate import simulate_fixed_step
+from pipeline.replication.compare import count_reproduced, parse_printed
 from pipeline.study import Lqr, design_loop, grid, single_response, switched_responses
-from pipeline.switching import output_gramian, switching_matrix
+from pipeline.control.switching import output_gramian, switching_matrix
 
 run = ChapterRun("chapter5", "Chapter 5 — switching between UPFC inputs, and LQG under noise",
                  model_file="data/models/chapter5.toml",
@@ -110,7 +113,7 @@ for r in kde_rows:
 art.add_table("kdeltaE_readings", pd.DataFrame(kde_rows),
               "KδE (printed [-0.711 1142.92 -37.911 -0.4112]) under readings of the printed "
               f"δE column of B; worst |diff|/tol within the rounding box {kde_fit.worst:.4g}",
-              "pipeline.implied.closest_in_box")
+              "pipeline.replication.implied.closest_in_box")
 B_pss = model.input_column("PSS")
 coord_B = {x: np.hstack([B_pss, model.input_column(x)]) for x in UPFC}
 coord_K = {x: lqr_gain(model.A, coord_B[x], np.eye(4), np.eye(2))[0] for x in UPFC}
@@ -161,7 +164,7 @@ for name in ("S/unlabelled-1", "S/unlabelled-2"):
 hunt = pd.DataFrame(hunt)
 art.add_table("unlabelled_S_candidates", hunt, "The two unlabelled switching matrices "
               "against every switched pair of Cases I.(i) and I.(ii), both orders",
-              "pipeline.switching.switching_matrix")
+              "pipeline.control.switching.switching_matrix")
 for name in ("S/unlabelled-1", "S/unlabelled-2"):
     best = hunt[hunt.matrix == name].sort_values(["reproduced", "worst diff/tol"],
                                                  ascending=[False, True]).iloc[0]
@@ -178,7 +181,7 @@ for name in ("S/unlabelled-1", "S/unlabelled-2"):
 art.add_table("S_from_printed_gains", pd.DataFrame(from_printed_counts),
               "Switching matrices: printed entries reproduced by ours and by the same "
               "computation from the gains as printed (4 decimals)",
-              "pipeline.switching.switching_matrix")
+              "pipeline.control.switching.switching_matrix")
 
 single = {key: single_response(key, A, C, X0, T_END) for key, A in loops.items()}
 switched = switched_responses({(case, a, b): (loops[(case, a)], loops[(case, b)],
@@ -202,11 +205,11 @@ for n, case in ((3, "I.i"), (5, "I.ii")):
                                           "Switch": switched[(case, a, b)].y})
                      for a, b in PAIRS], t, T_SHOW, f"Case {case}: Δω"),
                    f"Figs 5.{n}–5.{n + 1}: case {case}, the two loops alone and switched",
-                   "pipeline.simulate.simulate_switched")
+                   "pipeline.control.simulate.simulate_switched")
     art.add_figure(f"fig5_{n + 8}_sigma_case{case}", figures.sigma_grid,
                    ([(f"{a} / {b}", switched[(case, a, b)].run.sigma(t))
                      for a, b in PAIRS], t, T_SHOW, f"σ(t), case {case}"),
-                   f"Figs 5.{n + 8}: switching signals, case {case}", "pipeline.simulate.Run.sigma")
+                   f"Figs 5.{n + 8}: switching signals, case {case}", "pipeline.control.simulate.Run.sigma")
 for case, x in single:
     if case == "I.i":
         for q in ("Mp", "Ts2", "J"):
@@ -309,7 +312,7 @@ art.add_table("table5_5_readings", readings,
               "Table 5.5 switched rows under the readings tried; *_ok: the printed cell "
               "(Mp, Ts against Ts2 and Ts5, J) is reproduced under that reading (printed "
               "values in comparison.csv). No reading reproduces all four pairs",
-              "pipeline.simulate.simulate_switched, pipeline.simulate.simulate_fixed_step")
+              "pipeline.control.simulate.simulate_switched, pipeline.control.simulate.simulate_fixed_step")
 art.add_table("table5_5_readings_summary", readings.groupby("reading", sort=False)[
                   ["Mp_ok", "Ts2_ok", "Ts5_ok", "J_ok"]].sum().reset_index(),
               "Table 5.5 switched rows: printed cells reproduced per reading (of 4 pairs)",
@@ -332,7 +335,7 @@ for x in UPFC:
 art.add_table("table5_5_coordinated_readings", pd.DataFrame(coord_readings),
               "Table 5.5 coordinated rows: Mp and the settling time for bands of 0.5-5 % of "
               "max|Δω| (= |Δω(0)| = 1), from our gains and from the printed Ka-Kd; *_ok: the "
-              "printed cell is reproduced under that reading", "pipeline.metrics")
+              "printed cell is reproduced under that reading", "pipeline.control.metrics")
 
 # %% [markdown]
 # ## Case II.(i) — LQR vs LQG under noise (Table 5.6); Case II.(ii) — switched LQG (5.7)
@@ -367,12 +370,12 @@ for x in UPFC:
 art.add_table("table5_6_lqr_vs_lqg", pd.DataFrame(noisy_stats),
               f"Table 5.6: LQR vs LQG under noise — Ess = RMS of Δω over the last "
               f"{ESS_WINDOW:g} s, Mp; mean and standard deviation over {len(SEEDS)} seeds",
-              "pipeline.stochastic")
+              "pipeline.control.stochastic")
 art.add_figure("fig5_7_lqr_vs_lqg", figures.response_grid,
                ([(x, OUT, {"LQR": noisy[(x, "LQR")][:, 0], "LQG": noisy[(x, "LQG")][:, 0]})
                  for x in UPFC], tn, T_NOISE, f"Δω under noise from {NOISE_ONSET:g} s (seed {SEEDS[0]})"),
                "Figs 5.7–5.8: LQR and LQG under process and measurement noise",
-               "pipeline.stochastic.simulate")
+               "pipeline.control.stochastic.simulate")
 
 # Case II.(i) claim "LQG minimizes the steady-state error compared to LQR" under readings of
 # what the LQR feeds back. Each reading runs LQR and LQG on the same noise path per seed.
@@ -420,8 +423,8 @@ art.add_table("lqg_vs_lqr_readings", pd.DataFrame(lqg_vs_lqr),
               "system' from 1 s on and has the Kalman filter 'reject the state & output "
               "noises', and its V = 0.1·CCᵀ is one channel, the measured Δω: of these "
               "readings only (b) uses the measurement noise the text defines; (a) needs "
-              "noise on states the text never measures, (0) leaves V out of the LQR loop", "pipeline.stochastic.lqr_measured_loop, "
-              "pipeline.stochastic.common_noise")
+              "noise on states the text never measures, (0) leaves V out of the LQR loop", "pipeline.control.stochastic.lqr_measured_loop, "
+              "pipeline.control.stochastic.common_noise")
 
 case2 = []
 for x in UPFC:
@@ -478,13 +481,13 @@ for x in UPFC:
 art.add_table("table5_7_switched_lqg", pd.DataFrame(case2),
               f"Table 5.7: J = ∫₀^{T_NOISE:g} Δω² dt (trapezoid on the {H_NOISE:g} s grid of "
               f"the exact sampled runs), mean and spread over {len(SEEDS)} seeds; the switching "
-              "law is evaluated on the estimate every step", "pipeline.stochastic")
+              "law is evaluated on the estimate every step", "pipeline.control.stochastic")
 art.add_figure("fig5_9_switched_lqg", figures.response_grid,
                ([(x, OUT, {"LQG K1": noisy[(x, "K1")][:, 0], "LQG K2": noisy[(x, "K2")][:, 0],
                            "Switch": noisy[(x, "switch")][:, 0]}) for x in UPFC],
                 tn, T_NOISE, f"Switching between two LQG controllers (seed {SEEDS[0]})"),
                "Figs 5.9–5.10: Δω for LQG K1, K2 and the switched LQG loop",
-               "pipeline.stochastic.simulate")
+               "pipeline.control.stochastic.simulate")
 for (x, ctrl), y in noisy.items():      # seed SEEDS[0], every 10 ms
     art.recording.output(f"/noise/{x}", ctrl, tn[::10], y[::10, 0], "noise",
                          f"{x} · d_omega (seed {SEEDS[0]})")

@@ -27,11 +27,11 @@
 # %%
 import pandas as pd
 
-from pipeline import figures
-from pipeline.chapter import ChapterRun
-from pipeline.model import DataError
+from pipeline.present import figures
+from pipeline.replication.chapter import ChapterRun
+from pipeline.errors import DataError
 from pipeline.study import Lqr, design_loop, single_response, switched_responses
-from pipeline.switching import switching_matrix
+from pipeline.control.switching import switching_matrix
 
 run = ChapterRun("chapter6", "Chapter 6 — switching between operating points",
                  model_file="data/models/chapter6.toml",
@@ -77,7 +77,7 @@ gains = pd.DataFrame([{"table": GAIN_TABLES[inp], "input": inp, "load": load,
                        **{f"k{j + 1}": d.K[0, j] for j in range(d.K.shape[1])}}
                       for (load, inp), d in designs.items()])
 art.add_table("gains_6_4-6_7", gains, "Tables 6.4–6.7: LQR gains (u = −kx, Q = I, R = 1)",
-              "pipeline.design.lqr_gain")
+              "pipeline.control.design.lqr_gain")
 
 # %% [markdown]
 # ## S1…S6 — switching matrices of the three scenarios
@@ -101,7 +101,7 @@ s_table = pd.DataFrame([{"matrix": f"{S_NAMES[(sc, out)]}", "scenario": sc, "inp
                         for (sc, inp, out), S in switching.items() for i in range(S.shape[0])])
 art.add_table("switching_matrices_S1-S6", s_table,
               "S1…S6: S = −(A2ᵀT0 + T0A2 + CᵀC), A1ᵀT0 + T0A1 = −CᵀC",
-              "pipeline.switching.switching_matrix")
+              "pipeline.control.switching.switching_matrix")
 art.record_design("LQR gains k (u = −kx, Q = I, R = 1)",
                   {f"{load} · {inp}": d.K for (load, inp), d in designs.items()}, STATES)
 art.record_design("Switching matrices S1…S6 (Algorithm II)", {
@@ -140,7 +140,7 @@ for n, load in zip((2, 3, 4), LOADS):
                    (panels, single[(load, "mB", "d_delta")].t, T_SHOW,
                     f"{load} load, LQR per input"),
                    f"Fig. 6.{n}: Δδ and Δω responses at {load} load for each UPFC input",
-                   "pipeline.simulate.simulate_linear")
+                   "pipeline.control.simulate.simulate_linear")
 for n, (sc, (a, b)) in zip((5, 6, 7), SCENARIOS.items()):
     panels = [(f"{inp}", out, {f"{a} (A1)": single[(a, inp, out)].y,
                                f"{b} (A2)": single[(b, inp, out)].y,
@@ -149,7 +149,7 @@ for n, (sc, (a, b)) in zip((5, 6, 7), SCENARIOS.items()):
     art.add_figure(f"fig6_{n}_scenario{sc}", figures.response_grid,
                    (panels, single[(a, "mB", "d_delta")].t, T_SHOW, f"Scenario {sc}: {a} / {b}"),
                    f"Fig. 6.{n}: scenario {sc} ({a}/{b}) — individual loops and the switched loop",
-                   "pipeline.simulate.simulate_switched")
+                   "pipeline.control.simulate.simulate_switched")
 
 # %% [markdown]
 # ## Figs 6.8–6.19 — switching signals
@@ -165,7 +165,7 @@ for sc in SCENARIOS:
                        (panels, responses[0].t, T_SHOW, f"σ(t), scenario {sc}, {inp}"),
                        f"Fig. 6.{n}: switching signal, scenario {sc}, input {inp} "
                        "(sliding drawn as 1 + γ, the Filippov weight)",
-                       "pipeline.simulate.Run.sigma")
+                       "pipeline.control.simulate.Run.sigma")
         n += 1
 
 # %% [markdown]
@@ -189,7 +189,7 @@ for inp_n, inp in enumerate(INPUTS):
                             "J", m["J"])
 art.add_table("mp_ts_j_6_8-6_13", pd.DataFrame(perf),
               "Tables 6.8–6.13: Mp, Ts (2 %, 5 %) and J = ∫₀^T y² dt",
-              "pipeline.metrics, pipeline.simulate")
+              "pipeline.control.metrics, pipeline.control.simulate")
 run.add_switching_events(switched)
 
 # %%

@@ -16,7 +16,7 @@
 # Input δB at light, normal and heavy load (the ch. 6 models, reprinted in §7.2). Three LQR
 # designs per load: Bryson (Q = I, R = 1), Boudarel (Q = CᵀC, R = BᵀB; C = the Δδ row,
 # the C that reproduces the printed gains) and multistage LQR (stages 1–4, our
-# reconstruction: `pipeline.design.multistage_lqr_gains`). §7.3 switches between two of
+# reconstruction: `pipeline.control.design.multistage_lqr_gains`). §7.3 switches between two of
 # them per load with Algorithm II (Bryson is the master A1 in every case).
 
 # %%
@@ -24,13 +24,15 @@ import pandas as pd
 
 import numpy as np
 
-from pipeline import figures, implied, metrics
-from pipeline.chapter import ChapterRun
-from pipeline.compare import count_reproduced, parse_printed
-from pipeline.design import multistage_weights
+from pipeline.present import figures
+from pipeline.replication import implied
+from pipeline.control import metrics
+from pipeline.replication.chapter import ChapterRun
+from pipeline.replication.compare import count_reproduced, parse_printed
+from pipeline.control.design import multistage_weights
 from pipeline.study import (Gain, Lqr, Multistage, design_loop, single_response,
                             switched_responses)
-from pipeline.switching import output_gramian, switching_matrix
+from pipeline.control.switching import output_gramian, switching_matrix
 
 run = ChapterRun("chapter7", "Chapter 7 — multi-LQR designs and switching between them",
                  model_file="data/models/chapter7.toml",
@@ -58,7 +60,7 @@ STATES = list(models["light"].states)
 art.report.text(
     "**Set-up.** Models: `data/models/chapter7.toml` (δB columns, Ch. 7 §7.2). Designs per "
     "load: Bryson (Q = I, R = 1), Boudarel (Q = CᵀC with C = [1 0 0 0], R = BᵀB), "
-    f"multistage LQR with {STAGES} stages (our reconstruction, see `pipeline.design."
+    f"multistage LQR with {STAGES} stages (our reconstruction, see `pipeline.control.design."
     "multistage_lqr_gains`). Switching: Algorithm II with Bryson as the master loop A1. "
     "Δδ experiments from x(0) = [1 0 0 0]' with output Δδ, Δω experiments from "
     "x(0) = [0 1 0 0]' with output Δω (chapter 7 prints no initial state; §4.4's). "
@@ -96,7 +98,7 @@ art.add_table("gains_7_2", pd.DataFrame(
       **{f"k{j + 1}": d.K[0, j] for j in range(d.K.shape[1])}}
      for load in LOADS for i, d in enumerate(stages[load])]),
     "§7.2: gains of the three designs per load (u = −Kx) and of every multistage stage",
-    "pipeline.design.lqr_gain, pipeline.design.multistage_lqr_gains")
+    "pipeline.control.design.lqr_gain, pipeline.control.design.multistage_lqr_gains")
 
 # %% [markdown]
 # ## Figs 7.1–7.6, Tables 7.1–7.4 — the designs alone
@@ -122,7 +124,7 @@ for n, load in zip((1, 2, 3), LOADS):
     art.add_figure(f"fig7_{n}_multistage_{load}", figures.response_grid,
                    (panels, t, T_SHOW, f"Multistage LQR stages, {load} load"),
                    f"Fig. 7.{n}: responses of multistage stages 1–{STAGES}, {load} load",
-                   "pipeline.design.multistage_lqr_gains")
+                   "pipeline.control.design.multistage_lqr_gains")
 for n, load in zip((4, 5, 6), LOADS):
     panels = [(f"{out[2:]} experiment", out,
                {name: single[(load, name, out)].y for name in DESIGNS})
@@ -130,7 +132,7 @@ for n, load in zip((4, 5, 6), LOADS):
     art.add_figure(f"fig7_{n}_designs_{load}", figures.response_grid,
                    (panels, t, T_SHOW, f"Bryson / Boudarel / multistage, {load} load"),
                    f"Fig. 7.{n}: the three LQR designs at {load} load",
-                   "pipeline.simulate.simulate_linear")
+                   "pipeline.control.simulate.simulate_linear")
 
 prelim = pd.DataFrame([{"load": load, "design": name, "output": out,
                         **single[(load, name, out)].metrics}
@@ -141,13 +143,13 @@ for r in prelim.itertuples():
         ledger.not_printed(f"T{table}/{r.design}/{r.output}/{q}",
                         f"Ch. 7, Table {table} (cells lost in the text)", q, getattr(r, q))
 art.add_table("mp_ts_7_1-7_3", prelim, "Tables 7.1–7.3: Mp and Ts of each design alone",
-              "pipeline.metrics")
+              "pipeline.control.metrics")
 choice = metrics.choose_pair(prelim, by=("load",))
 choice["thesis"] = choice["load"].map(THESIS_PAIRS)
 art.add_table("pair_7_4", choice, "Table 7.4 derived from our Tables 7.1–7.3: the design "
               "with the smallest mean |Mp| (K1) and, of the others, the one with the "
               "smallest mean Ts2 (K2); `thesis` is the pair the text names",
-              "pipeline.metrics.choose_pair")
+              "pipeline.control.metrics.choose_pair")
 
 # %% [markdown]
 # ## §7.3 — the six printed switching matrices
@@ -180,7 +182,7 @@ for entry in run.printed_list("switching_matrices"):
 art.add_table("S_from_printed_gains", pd.DataFrame(from_printed_counts),
               "§7.3 switching matrices: printed entries reproduced by ours and by the same "
               "computation from the gains as printed (4 decimals)",
-              "pipeline.switching.switching_matrix")
+              "pipeline.control.switching.switching_matrix")
 # Which pair did the thesis use? Count the printed entries each candidate reproduces.
 candidates = {1: [("bryson / multistage", "light", "multistage"),
                   ("bryson / boudarel", "light", "boudarel")],
@@ -198,7 +200,7 @@ for entry in run.printed_list("switching_matrices"):
                              **count_reproduced(entry, S)})
 art.add_table("switching_pair_evidence", pd.DataFrame(evidence),
               "Printed S entries reproduced by each candidate pair (A1 = Bryson), from our "
-              "gains and from the printed gains", "pipeline.switching.switching_matrix")
+              "gains and from the printed gains", "pipeline.control.switching.switching_matrix")
 # Cases I and III do not reproduce, even from the printed gains. Search wider: every ordered
 # pair of printed gains (any design, any load) closed around each load's plant, either
 # output row, and two conventions for T0 (ours, A1ᵀT0 + T0A1 = −CᵀC, and MATLAB's
@@ -236,7 +238,7 @@ for entry in run.printed_list("switching_matrices"):
 art.add_table("switching_search_7_3", pd.DataFrame(search),
               "Printed S of §7.3 against every ordered pair of printed gains on every load's "
               "plant, both output rows, three T0 conventions: the best 5 per matrix",
-              "pipeline.switching.output_gramian")
+              "pipeline.control.switching.output_gramian")
 
 # What gain change does each printed S imply? With A2 = A1 − BΔK, S = T0BΔK + ΔKᵀBᵀT0
 # (rank 2): least squares over the 16 printed entries gives ΔK, and the residual says
@@ -267,13 +269,13 @@ art.add_table("implied_alternate_gain_7_3", implied_table,
               "gain at the case's load): ΔK by least squares on S = T0BΔK + ΔKᵀBᵀT0, each "
               "entry weighted by 1/its printed precision or unweighted; "
               "'reproduced' counts the printed entries the fitted S reproduces",
-              "pipeline.implied.implied_gain_change")
+              "pipeline.replication.implied.implied_gain_change")
 
 art.add_table("switching_matrices_7_3", pd.DataFrame(
     [{"case": case, "output": out, "row": i + 1,
       **{f"c{j + 1}": S[i, j] for j in range(S.shape[1])}}
      for (case, out), S in switching.items() for i in range(S.shape[0])]),
-    "§7.3: S(Δδ), S(Δω) per case (A1 = Bryson loop)", "pipeline.switching.switching_matrix")
+    "§7.3: S(Δδ), S(Δω) per case (A1 = Bryson loop)", "pipeline.control.switching.switching_matrix")
 art.record_design("§7.2 gains (u = −Kx)",
                   {f"{name} · {load}": d.K for (load, name), d in designs.items()}, STATES)
 art.record_design("§7.3 switching matrices (A1 = Bryson loop)", {
@@ -303,13 +305,13 @@ for n, (case, (load, k1, k2)) in zip((8, 9, 10, 10), CASES.items()):
     art.add_figure(f"fig7_{n}_case{case}", figures.response_grid,
                    (panels, t, T_SHOW, f"Case {case}: {load} load, {k1} / {k2}"),
                    f"Fig. 7.{n}: case {case} — K1, K2 alone and switched",
-                   "pipeline.simulate.simulate_switched")
+                   "pipeline.control.simulate.simulate_switched")
     sig = [(f"{out[2:]} experiment", switched[(f"case{case}", out)].run.sigma(t))
            for out in EXPERIMENTS]
     art.add_figure(f"fig7_{n + 3}_sigma_case{case}", figures.sigma_grid,
                    (sig, t, T_SHOW, f"σ(t), case {case}"),
                    f"Fig. 7.{n + 3}: switching signal, case {case} (sliding drawn as 1 + γ)",
-                   "pipeline.simulate.Run.sigma")
+                   "pipeline.control.simulate.Run.sigma")
 
 perf = []
 for case, (load, k1, k2) in CASES.items():
@@ -329,7 +331,7 @@ for case, (load, k1, k2) in CASES.items():
                             f"Ch. 7, Table 7.{11 + c} (cells lost)", "J", resp.metrics["J"])
 art.add_table("mp_ts_j_7_5-7_13", pd.DataFrame(perf),
               "Tables 7.5–7.13: Mp, Ts and J = ∫₀^T y² dt, designs alone and switched",
-              "pipeline.metrics, pipeline.simulate")
+              "pipeline.control.metrics, pipeline.control.simulate")
 run.add_switching_events(switched)
 
 # %%

@@ -22,10 +22,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline import metrics, summary
-from pipeline.compare import __doc__ as TOLERANCE_RULE
-from pipeline.outputs import write_atomically
-from pipeline.report import Report, scoreboard_sentence
+from pipeline.control import metrics
+from pipeline.replication import summary
+from pipeline.replication.compare import __doc__ as TOLERANCE_RULE
+from pipeline.runtime.outputs import write_atomically
+from pipeline.present.report import Report, scoreboard_sentence
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = ["chapter4", "chapter5", "chapter6", "chapter7"]
@@ -80,7 +81,7 @@ def conclusions(report, claims):
     report.section("The thesis's conclusions")
     c = claims["conclusions"]
     report.text("Claims of §8.1 and the abstract, each tested on the chapters' tables "
-                "(`python -m pipeline conclusions`, `pipeline.claims`; all: "
+                "(`python -m pipeline conclusions`, `pipeline.replication.claims`; all: "
                 "[conclusions/claims.csv](conclusions/claims.csv)).")
     report.claims(c, link_prefix="", brief=True)
 

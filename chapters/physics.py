@@ -15,7 +15,7 @@
 # # designs through a fault on the nonlinear plant
 #
 # The thesis takes its A and B from other papers and prints no machine data. Here the
-# nonlinear SMIB + UPFC plant of `pipeline.physics` (H. F. Wang's model) regenerates the
+# nonlinear SMIB + UPFC plant of `pipeline.physics.plant` (H. F. Wang's model) regenerates the
 # models where data can be found, ANDES cross-checks the linearization, and the thesis's
 # kind of designs (Bryson LQR per load, switched between loads by Algorithm II) run through
 # a three-phase fault on the nonlinear plant: linear prediction against nonlinear result,
@@ -25,16 +25,19 @@
 import numpy as np
 import pandas as pd
 
-from pipeline import figures, nonlinear, physics, physics_fit
-from pipeline.artifacts import Artifacts
-from pipeline.chapter import OPTIONS, ROOT
-from pipeline import compare
-from pipeline.compare import Ledger, scoreboard
-from pipeline.model import load_models, models_toml
-from pipeline.outputs import OutputDir
-from pipeline.parallel import in_parallel
+from pipeline.present import figures
+from pipeline.physics import nonlinear
+from pipeline.physics import plant as physics
+from pipeline.replication import physics_fits
+from pipeline.present.artifacts import Artifacts
+from pipeline.replication.chapter import OPTIONS, ROOT
+from pipeline.replication import compare
+from pipeline.replication.compare import Ledger, scoreboard
+from pipeline.io.model_file import load_models, models_toml
+from pipeline.runtime.outputs import OutputDir
+from pipeline.runtime.parallel import in_parallel
 from pipeline.study import Lqr, Place, design_loop
-from pipeline.switching import santarelli_matrix, santarelli_vectors, switching_matrix
+from pipeline.control.switching import santarelli_matrix, santarelli_vectors, switching_matrix
 
 SCRIPT = "chapters/physics.py"
 PLANTS = ROOT / "data/physics/plants.toml"
@@ -63,7 +66,7 @@ art.report.text(
     "machine and network with KA = 50, TA = 0.05 (plant `wang_ka50`) at P = "
     + ", ".join(f"{p:g} ({n})" for n, p in LOADS.items()) + f" with Vt = {VT:g}; the UPFC "
     "settings at each point are the ones that exchange no power there "
-    "(`pipeline.physics.idle_upfc`). Fault: three-phase at bus E, on at "
+    "(`pipeline.physics.plant.idle_upfc`). Fault: three-phase at bus E, on at "
     f"{FAULT.t_on:g} s for {FAULT.duration * 1e3:g} ms, then cleared with the network "
     f"restored. Controller: sampled every {STEP * 1e3:g} ms, u = u₀ − K_σ(x − x₀), input "
     "deviations clipped to " + ", ".join(f"{k} ∈ [{a:g}, {b:g}]" for k, (a, b) in LIMITS.items())
@@ -89,7 +92,7 @@ for (i, j), value in np.ndenumerate(printed_pss.A):
 art.add_table("ch4_pss_constants", pd.DataFrame(
     [{"constant": k, "value": v} for k, v in smib_lin.K.items() if k.startswith("K")]),
     f"Heffron–Phillips constants of the textbook SMIB at P = {smib_op.P:g}, "
-    f"Q = {smib_op.Q:g} (terminal), Vt = {smib_op.Vt:.5g}", "pipeline.physics.linearize",
+    f"Q = {smib_op.Q:g} (terminal), Vt = {smib_op.Vt:.5g}", "pipeline.physics.plant.linearize",
     verdict_column="")
 
 # %% [markdown]
@@ -97,12 +100,12 @@ art.add_table("ch4_pss_constants", pd.DataFrame(
 
 # %%
 art.report.heading("The chapter-4 UPFC and chapter-6 models: what the physics can and cannot explain")
-fits = physics_fit.thesis_fits(workers=2)
-art.add_table("fits", physics_fit.summary(fits),
+fits = physics_fits.thesis_fits(workers=2)
+art.add_table("fits", physics_fits.summary(fits),
               "Best fits of Wang's SMIB + UPFC model to each printed model (every machine, "
               "network, UPFC and operating-point parameter free; all 384 column "
               "assignments searched), and joint fits of the three chapter-6 loads",
-              "pipeline.physics_fit.thesis_fits", verdict_column="")
+              "pipeline.replication.physics_fits.thesis_fits", verdict_column="")
 art.add_table("rank_test", pd.DataFrame(
     [{"model": k, "max change (printed digits)": r["max_units"],
       "rms change (printed digits)": r["rms_units"], "third singular value": r["sv"][2]}
@@ -110,7 +113,7 @@ art.add_table("rank_test", pd.DataFrame(
     "A test no parameter can pass or fail: in this model [A[2:4,1] B[2:4,UPFC]] has rank 2 "
     "for every plant, operating point and labelling; the smallest change of the print that "
     "makes it so, in units of the last printed digit (above about 1: the print cannot come "
-    "from this model)", "pipeline.physics_fit.rank_test", verdict_column="")
+    "from this model)", "pipeline.physics.fit.rank_test", verdict_column="")
 FIT_LOCATION = {"upfc": ("chapter4", "ch4/upfc"), "light": ("chapter6", "ch6/light"),
                 "normal": ("chapter6", "ch6/normal"), "heavy": ("chapter6", "ch6/heavy")}
 for name, search in fits["search"].items():
@@ -135,7 +138,7 @@ for name, search in fits["search"].items():
 # %%
 art.report.heading("ANDES, a peer simulator, on the same data")
 try:
-    from pipeline.andes_check import andes_smib_modes, sort_eigenvalues
+    from pipeline.physics.andes_smib import andes_smib_modes, sort_eigenvalues
     from dataclasses import replace
     like = replace(smib, machine=replace(smib.machine, omega0=2 * np.pi * 60.0))
     ours = sort_eigenvalues(np.linalg.eigvals(
@@ -149,7 +152,7 @@ try:
          "|ANDES − ours| / |ours|": np.abs(theirs - ours) / np.abs(ours),
          "eig(printed A)": map(text, printed_eig)}),
         "Eigenvalues of the chapter-4 SMIB: ANDES 2.0.0 against our linearization on the same "
-        "data, and the printed model's", "pipeline.andes_check.andes_smib_modes",
+        "data, and the printed model's", "pipeline.physics.andes_smib.andes_smib_modes",
         verdict_column="")
 except ImportError:
     art.report.text("ANDES is not installed (the `peers` extra): cross-check skipped.")
@@ -164,7 +167,7 @@ plants, ops, models = {}, {}, {}
 for load, P in LOADS.items():
     plants[load], ops[load] = physics.idle_upfc(base, P=P, Vt=VT)
     models[load] = physics.linearize(plants[load], ops[load]).to_model(
-        load, inputs=INPUTS, location=f"pipeline.physics: plant wang_ka50 at P = "
+        load, inputs=INPUTS, location=f"pipeline.physics.plant: plant wang_ka50 at P = "
         f"{LOADS[load]:g}, Vt = {VT:g}, idle UPFC (Q = {ops[load].Q:.4g})")
 art.add_text_file("models_light_normal_heavy.toml", models_toml(
     [models[load] for load in LOADS], "Wang's SMIB + UPFC linearized at the light, normal and "
@@ -200,7 +203,7 @@ art.add_table("fault_linear_vs_nonlinear", perf,
               "controller against the linear prediction from the post-fault state, and the "
               "critical clearing time (bisection to 2 ms; stable = no pole slip within the "
               "horizon; decaying = the angle swing of the last second below that of the first "
-              "second after clearing)", "pipeline.nonlinear.simulate, critical_clearing_time",
+              "second after clearing)", "pipeline.physics.nonlinear.simulate, critical_clearing_time",
               verdict_column="")
 
 for sc, (a, b) in SCENARIOS.items():
@@ -215,7 +218,7 @@ for sc, (a, b) in SCENARIOS.items():
                    (panels, responses[(sc, INPUTS[0], f"{a} gain")].run.t, T_END,
                     f"Scenario {sc} on the {a}-load plant: Δω through the fault"),
                    f"Δω through a {FAULT.duration * 1e3:g} ms fault at bus E, scenario {sc} "
-                   f"({a}/{b}): each gain alone and switched", "pipeline.nonlinear.simulate")
+                   f"({a}/{b}): each gain alone and switched", "pipeline.physics.nonlinear.simulate")
     for inp in INPUTS:      # σ as the sampled controller picked it (every STEP)
         runs = {name: responses[(sc, inp, name)].run for name in laws(sc, inp)}
         sw, k0 = runs["switched"], responses[(sc, inp, "switched")].k0
@@ -256,13 +259,13 @@ art.add_table("coordinated_fault", pd.DataFrame(
     "Coordinated PSS + δE on Wang's plant (P = 0.8, Vt = 1, KA = 100, TA = 0.01): the "
     "LQR loop and the Algorithm I switched loop through the same fault; K1 = "
     f"{np.array2string(K1c.K, precision=4)}, K2 poles {np.round(kept[:2], 3).tolist()} + "
-    "[−1, +1]", "pipeline.nonlinear.fault_response", verdict_column="")
+    "[−1, +1]", "pipeline.physics.nonlinear.fault_response", verdict_column="")
 art.add_figure("coordinated_fault", figures.response_grid,
                ([("Δω", OUTPUT, {name: r.run.deviation()[:, 1] for name, r in coord.items()}),
                  ("Δδ", "d_delta", {name: r.run.deviation()[:, 0] for name, r in coord.items()})],
                 coord["K1 (LQR)"].run.t, T_END, "Coordinated PSS + δE through the fault"),
                "Coordinated PSS + δE: LQR K1 and the Algorithm I switched loop through the "
-               "fault (nonlinear plant)", "pipeline.nonlinear.simulate")
+               "fault (nonlinear plant)", "pipeline.physics.nonlinear.simulate")
 
 # %% [markdown]
 # ## Findings (computed from the tables above)

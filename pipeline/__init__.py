@@ -25,6 +25,6 @@ __all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "Algor
 def __getattr__(name):
     # Lazy: `import pipeline` stays cheap (the study layer imports python-control).
     if name in __all__:
-        from . import study
+        from pipeline import study
         return getattr(study, name)
     raise AttributeError(f"module 'pipeline' has no attribute {name!r}")

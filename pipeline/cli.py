@@ -21,8 +21,8 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import USER_ERRORS
-from .parallel import install_termination_handlers
+from pipeline.errors import USER_ERRORS
+from pipeline.runtime.parallel import install_termination_handlers
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = sorted(p.stem for p in (ROOT / "chapters").glob("chapter*.py"))
@@ -78,7 +78,7 @@ def main(argv=None):
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
     sys.excepthook = one_line_errors
     install_termination_handlers()
-    from . import progress
+    from pipeline.runtime import progress
     progress.ENABLED = True
     try:
         # Numerical warnings on bad data would reach the terminal as noise: each design and
@@ -87,7 +87,7 @@ def main(argv=None):
             warnings.simplefilter("ignore", RuntimeWarning)
             return _run(args)
     except USER_ERRORS as exc:
-        from .outputs import remove_live_stages
+        from pipeline.runtime.outputs import remove_live_stages
         remove_live_stages()        # a stage made before the error goes now, not at exit
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -95,8 +95,8 @@ def main(argv=None):
 
 def _run(args):
     if args.command == "study":
-        from .outputs import OutputDir
-        from .study import load_study, run_study
+        from pipeline.runtime.outputs import OutputDir
+        from pipeline.study import load_study, run_study
         study = load_study(args.file)
         # The output folder is checked (and staged) before any computation.
         out = OutputDir(Path(args.out) if args.out else
@@ -116,7 +116,7 @@ def _run(args):
         return _conclusions()
     if args.command in CHAPTERS:
         _check_chapter_inputs(args)
-    from . import chapter
+    from pipeline.replication import chapter
     chapter.OPTIONS = chapter.RunOptions(
         model=Path(args.model) if getattr(args, "model", None) else None,
         out=Path(args.out) if args.out else None)
@@ -126,8 +126,8 @@ def _run(args):
 
 def _check_chapter_inputs(args):
     """Bad input fails here, in a fraction of a second, before the chapter's imports."""
-    from .model import load_models
-    from .outputs import check_target
+    from pipeline.io.model_file import load_models
+    from pipeline.runtime.outputs import check_target
     if args.out:
         check_target(Path(args.out).resolve())
     if getattr(args, "model", None):
@@ -135,7 +135,7 @@ def _check_chapter_inputs(args):
 
 
 def _all(args):
-    from . import stages
+    from pipeline import stages
     stages.warm_imports()
     todo = stages.out_of_date(force=args.force)
     if not todo and not stages.INDEX.stale():
@@ -154,9 +154,9 @@ def _all(args):
 
 
 def _conclusions():
-    from .artifacts import CSV_FLOAT
-    from .claims import collect_conclusions
-    from .outputs import OutputDir
+    from pipeline.present.artifacts import CSV_FLOAT
+    from pipeline.replication.claims import collect_conclusions
+    from pipeline.runtime.outputs import OutputDir
     out = OutputDir(ROOT / "reports" / "conclusions")
     found = collect_conclusions(ROOT / "reports")
     with out:
@@ -168,9 +168,9 @@ def _conclusions():
 
 
 def _sweep(args):
-    from .outputs import OutputDir
-    from .sweep import load_sweep, run_sweep
-    from .sweep_report import write_sweep
+    from pipeline.runtime.outputs import OutputDir
+    from pipeline.sweep.run import load_sweep, run_sweep
+    from pipeline.sweep.report import write_sweep
     sweep = load_sweep(args.file)
     out = OutputDir(Path(args.out) if args.out else ROOT / "reports" / "sweeps" / sweep.name)
     cache = Path(args.cache) if args.cache else ROOT / "reports" / "sweeps" / ".cache" / sweep.name

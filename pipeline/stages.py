@@ -16,11 +16,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import outputs, parallel
-from .errors import USER_ERRORS
+from pipeline.runtime import outputs
+from pipeline.runtime import parallel
+from pipeline.errors import USER_ERRORS
 
 ROOT = Path(__file__).resolve().parents[1]
-LIB = tuple(sorted((ROOT / "pipeline").glob("*.py")))
+LIB = tuple(sorted((ROOT / "pipeline").rglob("*.py")))
 
 __all__ = ["Stage", "STAGES", "out_of_date", "run_stages"]
 
@@ -134,7 +135,10 @@ def warm_imports():
     import matplotlib.pyplot  # noqa: F401
     import scipy.integrate  # noqa: F401
     import scipy.linalg  # noqa: F401
-    from . import chapter, figures, nonlinear, study, study_report  # noqa: F401
+    import pipeline.physics.nonlinear  # noqa: F401
+    import pipeline.present.figures  # noqa: F401
+    import pipeline.replication.chapter  # noqa: F401
+    import pipeline.study.report  # noqa: F401
     compile_kernels()
 
 
@@ -144,10 +148,11 @@ def compile_kernels():
     every forked worker at the same time (afterwards numba's cache makes this a few ms)."""
     import numpy as np
 
-    from .design import lqr_gain, place_gain
-    from .model import load_models, read_toml
-    from .simulate import simulate_fixed_step, simulate_switched
-    from .switching import santarelli_matrix, santarelli_vectors
+    from pipeline.control.design import lqr_gain, place_gain
+    from pipeline.io.model_file import load_models
+    from pipeline.io.values import read_toml
+    from pipeline.control.simulate import simulate_fixed_step, simulate_switched
+    from pipeline.control.switching import santarelli_matrix, santarelli_vectors
     m = load_models(ROOT / "data/models/chapter4.toml")["coordinated_pss_deltaE"]
     poles = [float(v) for e in read_toml(ROOT / "data/thesis/chapter4.toml")["vectors"]
              if e["id"] == "4.6/place_poles" for v in e["printed"]]

@@ -10,9 +10,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pipeline.chapter import ROOT
-from pipeline.design import closed_loop, lqr_gain, weights
-from pipeline.model import load_models
+from pipeline.replication.chapter import ROOT
+from pipeline.control.design import closed_loop, lqr_gain, weights
+from pipeline.io.model_file import load_models
 
 
 @pytest.fixture(scope="session")
@@ -41,7 +41,10 @@ def cli_in_process(monkeypatch):
     command: argument parsing, one-line errors, exit code), without a new interpreter's
     imports. Returns ``(returncode, stdout, stderr)``; the process-wide state the command
     sets (signal handlers, excepthook, options) is restored afterwards."""
-    from pipeline import chapter, cli, parallel, progress
+    from pipeline.replication import chapter
+    from pipeline import cli
+    from pipeline.runtime import parallel
+    from pipeline.runtime import progress
 
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     monkeypatch.setattr(sys, "excepthook", sys.excepthook)
@@ -85,5 +88,5 @@ def chapter_runs(tmp_path_factory):
 
 
 def pipeline_root():
-    from pipeline.chapter import ROOT
+    from pipeline.replication.chapter import ROOT
     return ROOT

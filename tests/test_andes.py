@@ -10,10 +10,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pipeline import physics
-from pipeline.andes_check import andes_smib_modes, sort_eigenvalues
-from pipeline.chapter import ROOT
-from pipeline.model import load_models
+from pipeline.physics import plant as physics
+from pipeline.physics.andes_smib import andes_smib_modes, sort_eigenvalues
+from pipeline.replication.chapter import ROOT
+from pipeline.io.model_file import load_models
 
 # Decimals printed for each entry of A (Ch. 4 §4.2): '377', '-.1317', '-.1104', '-.2356',
 # '-.463', '.1667', '15.47', '-194.81', '-16.667'; zeros are structural.

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from pipeline.chapter import ROOT
-from pipeline.simulate import simulate_switched
-from pipeline.switching import switching_matrix
+from pipeline.replication.chapter import ROOT
+from pipeline.control.simulate import simulate_switched
+from pipeline.control.switching import switching_matrix
 from conftest import E1
 
 sys.path.insert(0, str(ROOT / "bench"))

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.chapter import ROOT
+from pipeline.replication.chapter import ROOT
 
 GOLDEN = Path(__file__).parent / "golden"
 RTOL, ATOL = 1e-7, 1e-10

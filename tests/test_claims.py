@@ -1,4 +1,4 @@
-"""The claims file and the claim tests of pipeline.claims, on small synthetic tables."""
+"""The claims file and the claim tests of pipeline.replication.claims, on small synthetic tables."""
 import re
 from pathlib import Path
 
@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import claims
+from pipeline.replication import claims
 from pipeline.errors import DataError
-from pipeline.model import Model
+from pipeline.control.model import Model
 from pipeline.study import Lqr, Multistage, design_loop, single_response
 
 THESIS = Path("/work/shared/thesis/thesis.txt")

@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import compare
-from pipeline.chapter import ROOT
+from pipeline.replication import compare
+from pipeline.replication.chapter import ROOT
 
 
 def test_truncation_is_its_own_reading_not_a_wider_tolerance():

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from pipeline.design import DesignError, lqr_gain, place_gain, weights
+from pipeline.control.design import DesignError, lqr_gain, place_gain, weights
 
 
 def test_lqr_gain_solves_the_riccati_equation(ch6_models):
@@ -47,8 +47,8 @@ def test_place_gain_places_the_poles():
 
 
 def test_every_model_file_loads_and_ch7_reprints_the_ch6_deltaB_columns():
-    from pipeline.chapter import ROOT
-    from pipeline.model import load_models
+    from pipeline.replication.chapter import ROOT
+    from pipeline.io.model_file import load_models
     files = sorted((ROOT / "data/models").glob("chapter*.toml"))
     assert [f.stem for f in files] == ["chapter4", "chapter5", "chapter6", "chapter7"]
     models = {f.stem: load_models(f) for f in files}
@@ -61,9 +61,9 @@ def test_every_model_file_loads_and_ch7_reprints_the_ch6_deltaB_columns():
 def test_multistage_reconstruction_is_a_chain_of_single_gains():
     # Stage i+1 is the LQR of A - B k_i with Q = diag(10^i, 1, 1, 1): check the recursion
     # against direct calls, and that the printed normal-load 4th stage (§7.2) comes out.
-    from pipeline.chapter import ROOT
-    from pipeline.design import multistage_lqr_gains, multistage_weights
-    from pipeline.model import load_models
+    from pipeline.replication.chapter import ROOT
+    from pipeline.control.design import multistage_lqr_gains, multistage_weights
+    from pipeline.io.model_file import load_models
     m = load_models(ROOT / "data/models/chapter7.toml")["normal"]
     ks = multistage_lqr_gains(m.A, m.B, 4)
     k2, _, _ = lqr_gain(m.A - m.B @ ks[0], m.B, *multistage_weights(2, 4))

@@ -1,4 +1,4 @@
-"""The forensic misprint search (pipeline.forensic): each change kind, the chance and
+"""The forensic misprint search (pipeline.replication.forensic): each change kind, the chance and
 weak rules, the matrix checks, and the confirmation rule of the search."""
 from decimal import Decimal
 
@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import compare
-from pipeline.chapter import ROOT
+from pipeline.replication import compare
+from pipeline.replication.chapter import ROOT
 from pipeline.errors import DataError
-from pipeline.forensic import (FINDING_COLUMNS, KINDS, SameQuantity, chance_of_fit,
+from pipeline.replication.forensic import (FINDING_COLUMNS, KINDS, SameQuantity, chance_of_fit,
                                chapter_same_quantity, explain_number, fit_summary,
                                load_printed, matrix_checks, near_copy, non_symmetrized,
                                partner_disagreements, search, sig_digits, single_changes,

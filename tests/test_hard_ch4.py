@@ -4,12 +4,13 @@ fitted to printed S, B within its printed digits, inverse LQR with a diagonal Q.
 import numpy as np
 import pytest
 
-from pipeline.chapter import ROOT
-from pipeline.compare import parse_printed
-from pipeline.design import (diagonal_q_for_gain, fit_input_to_gains, lqr_gain, place_gain,
+from pipeline.replication.chapter import ROOT
+from pipeline.replication.compare import parse_printed
+from pipeline.control.design import (diagonal_q_for_gain, fit_input_to_gains, lqr_gain, place_gain,
                              precision_box, printed_half_width)
-from pipeline.model import load_models, read_toml
-from pipeline.switching import (SwitchingError, fit_gain_difference_form, fit_master_gain,
+from pipeline.io.model_file import load_models
+from pipeline.io.values import read_toml
+from pipeline.control.switching import (SwitchingError, fit_gain_difference_form, fit_master_gain,
                                 kept_poles_from_vectors, santarelli_vectors, switching_matrix)
 
 

@@ -1,5 +1,5 @@
-"""The hard cases of chapters 5 and 7: the forensic tools (pipeline.implied), the noisy-LQR
-readings (pipeline.stochastic) and what the chapter runs record about them."""
+"""The hard cases of chapters 5 and 7: the forensic tools (pipeline.replication.implied), the noisy-LQR
+readings (pipeline.control.stochastic) and what the chapter runs record about them."""
 import subprocess
 import sys
 import tomllib
@@ -8,9 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import implied, stochastic
-from pipeline.chapter import ROOT
-from pipeline.switching import output_gramian, switching_matrix
+from pipeline.replication import implied
+from pipeline.control import stochastic
+from pipeline.replication.chapter import ROOT
+from pipeline.control.switching import output_gramian, switching_matrix
 
 A = np.array([[0.0, 1.0, 0.0], [-2.0, -0.5, 1.0], [0.0, -1.0, -3.0]])
 B = np.array([[0.0], [1.0], [0.5]])

@@ -4,11 +4,12 @@ import sys
 
 import pytest
 
-from pipeline.chapter import ROOT
-from pipeline.compare import parse_printed, row
-from pipeline.metrics import peak_overshoot, settling_time
-from pipeline.model import DataError, load_models
-from pipeline.outputs import MARKER
+from pipeline.replication.chapter import ROOT
+from pipeline.replication.compare import parse_printed, row
+from pipeline.control.metrics import peak_overshoot, settling_time
+from pipeline.errors import DataError
+from pipeline.io.model_file import load_models
+from pipeline.runtime.outputs import MARKER
 
 GOOD = (ROOT / "data/models/chapter6.toml").read_text()
 

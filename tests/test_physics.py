@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from pipeline import nonlinear as nl
-from pipeline import physics as ph
-from pipeline.chapter import ROOT
+from pipeline.physics import nonlinear as nl
+from pipeline.physics import plant as ph
+from pipeline.replication.chapter import ROOT
 from pipeline.errors import DataError
 from pipeline.study import Lqr, design_loop
 
@@ -107,7 +107,7 @@ def test_small_disturbance_follows_the_linear_model(plant):
 
 @pytest.mark.parametrize("bus", ["E", "terminal"])
 def test_compiled_run_equals_the_python_reference(plant, bus):
-    from pipeline.switching import switching_matrix
+    from pipeline.control.switching import switching_matrix
     op = ph.operating_point(plant, P=0.8, Vt=1.0)
     model = ph.linearize(plant, op).to_model("here")
     K1 = design_loop(model, "deltaB", Lqr()).K
@@ -125,7 +125,7 @@ def test_compiled_run_equals_the_python_reference(plant, bus):
 
 
 def test_linearized_models_write_a_model_file_every_study_reads(plant, tmp_path):
-    from pipeline.model import load_models, models_toml
+    from pipeline.io.model_file import load_models, models_toml
     op = ph.operating_point(plant, P=0.8, Vt=1.0)
     m = ph.linearize(plant, op).to_model("normal", inputs=ph.UPFC_INPUTS, location="P = 0.8")
     path = tmp_path / "models.toml"

@@ -1,13 +1,14 @@
-"""Fits of the physical SMIB + UPFC plant to linear models (pipeline.physics_fit)."""
+"""Fits of the physical SMIB + UPFC plant to linear models (pipeline.physics.fit)."""
 import math
 
 import numpy as np
 import pytest
 
-from pipeline import physics_fit as pf
-from pipeline.chapter import ROOT
-from pipeline.model import Model, load_models
-from pipeline.physics import Exciter, Machine, Network, Plant, Upfc, linearize
+from pipeline.physics import fit as pf
+from pipeline.replication.chapter import ROOT
+from pipeline.control.model import Model
+from pipeline.io.model_file import load_models
+from pipeline.physics.plant import Exciter, Machine, Network, Plant, Upfc, linearize
 
 TRUE = Plant(Machine(xd=1.1, xd1=0.28, xq=0.62, Td0=5.2, M=7.0),
              Exciter(KA=60.0, TA=0.04), Network(0.12, 0.09, 0.11, 0.28, 1.02),

@@ -4,11 +4,11 @@ text view holds one document, view titles are short, and rewriting gives the sam
 import numpy as np
 import pytest
 
-from pipeline.artifacts import Artifacts
-from pipeline.record import Recording, pretty
+from pipeline.present.artifacts import Artifacts
+from pipeline.present.record import Recording, pretty
 from pipeline.study import Lqr, design_loop, measure, single_response
-from pipeline.simulate import simulate_switched
-from pipeline.switching import switching_matrix
+from pipeline.control.simulate import simulate_switched
+from pipeline.control.switching import switching_matrix
 
 rr_chunk = pytest.importorskip("rerun.chunk")
 import rerun_check  # noqa: E402  (tests/ is on the path: the viewer check's blueprint test)
@@ -146,7 +146,7 @@ def test_check_blueprint_catches_several_documents_and_path_titles(tmp_path):
     rec.text("/design/a", "a")
     rec.text("/design/b", "b")
     rec.series("/x", [0.0, 1.0], [0.0, 1.0], ["x"])
-    from pipeline.record import _View
+    from pipeline.present.record import _View
     rec.show("design", _View("text", "/design", "design"))      # two documents under /design
     rec.show("runs", _View("plot", "/x", "/x"))                  # an entity path as title
     rec.write(tmp_path / "bad.rrd")
@@ -195,7 +195,7 @@ def test_pretty_names_inside_titles():
 
 
 def test_running_J_samples_draw_J_to_one_level(written):
-    from pipeline.record import ENERGY_LEVELS, running_energy, energy_samples, record_grid
+    from pipeline.present.record import ENERGY_LEVELS, running_energy, energy_samples, record_grid
     _, runs, _ = written
     sw = runs[("deltaB", "d_omega")][0]       # settles within a second: J rises steeply
     fine = record_grid(sw.run.t_end, sw.run.switch_times, 1e-3)

@@ -12,8 +12,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline.chapter import ROOT
-from pipeline.report import (LONG_TABLE, Report, inline_html, markdown_html, scoreboard,
+from pipeline.replication.chapter import ROOT
+from pipeline.present.report import (LONG_TABLE, Report, inline_html, markdown_html, scoreboard,
                              scoreboard_sentence, side_by_side, slug)
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -105,7 +105,7 @@ def test_sections_come_from_the_scripts_markdown_cells(tmp_path):
     script = tmp_path / "chapterX.py"
     script.write_text(
         "# %% [markdown]\n# # Chapter X\n#\n# What the chapter does.\n\n"
-        "# %%\nimport pandas as pd\nfrom pipeline.report import Report\n"
+        "# %%\nimport pandas as pd\nfrom pipeline.present.report import Report\n"
         "report = Report('X')\nreport.text('**Set-up.** models')\n\n"
         "# %% [markdown]\n# ## §X.1 — gains\n#\n# Cell text with `code`.\n\n"
         "# %%\nreport.table(pd.DataFrame({'a': [1]}), 'gains')\n\n"

@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from pipeline.chapter import ROOT
+from pipeline.replication.chapter import ROOT
 from pipeline.errors import OutputError
-from pipeline.outputs import MARKER, OutputDir, remove_live_stages
+from pipeline.runtime.outputs import MARKER, OutputDir, remove_live_stages
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="reads /proc to find the run's processes")
@@ -141,7 +141,7 @@ def test_outputdir_success_replaces_marked_folder(tmp_path):
 
 def test_signal_during_swap_waits_until_the_swap_is_done(tmp_path, monkeypatch):
     # a signal between "old out of the way" and "new in" must not run the cleanup then
-    import pipeline.outputs as outputs
+    import pipeline.runtime.outputs as outputs
     out = earlier_output(tmp_path / "out")
     seen = []
 

@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pipeline.simulate import (SLIDING, SimulationError, simulate_fixed_step,
+from pipeline.control.simulate import (SLIDING, SimulationError, simulate_fixed_step,
                                simulate_linear, simulate_switched)
-from pipeline.switching import switching_matrix
+from pipeline.control.switching import switching_matrix
 from conftest import E1, E2
 
 # A 2-D loop with a known sliding motion. g = x1·x2. Mode 2 (x1·x2 > 0) from [1, 0.5]:
@@ -106,11 +106,12 @@ def test_exact_energy_for_an_unstable_loop():
 
 
 # ---- the compiled engine against the Python reference ----------------------------------------
-from pipeline import simulate as sim
-from pipeline.chapter import ROOT
-from pipeline.design import lqr_gain, place_gain
-from pipeline.model import load_models, read_toml
-from pipeline.switching import santarelli_matrix, santarelli_vectors
+from pipeline.control import simulate as sim
+from pipeline.replication.chapter import ROOT
+from pipeline.control.design import lqr_gain, place_gain
+from pipeline.io.model_file import load_models
+from pipeline.io.values import read_toml
+from pipeline.control.switching import santarelli_matrix, santarelli_vectors
 
 
 def _thesis_case(name):

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from pipeline import stochastic
-from pipeline.design import kalman_gain
+from pipeline.control import stochastic
+from pipeline.control.design import kalman_gain
 
 
 def test_van_loan_matches_the_scalar_closed_form():

@@ -12,10 +12,11 @@ from scipy.linalg import expm, solve_continuous_are
 
 import pipeline
 from pipeline import study as st
-from pipeline.chapter import ROOT
-from pipeline.errors import DataError, DesignError, SwitchingError
-from pipeline.simulate import simulate_switched
-from pipeline.switching import switching_matrix
+from pipeline.study import run as study_run
+from pipeline.replication.chapter import ROOT
+from pipeline.errors import DataError, DesignError, SimulationError, SwitchingError
+from pipeline.control.simulate import simulate_switched
+from pipeline.control.switching import switching_matrix
 
 A_PEAK = np.array([[0.0, 377.0, 0.0, 0.0], [-0.15, 0.0, -0.2, 0.0],
                    [-0.25, 0.0, -0.4, 0.17], [80.0, 0.0, -500.0, -25.0]])
@@ -311,12 +312,12 @@ def test_study_refuses_a_foreign_out_folder_before_computing(study_file, tmp_pat
 
 
 def test_simulation_errors_name_the_pair_and_experiment(monkeypatch):
-    from pipeline import simulate
+    from pipeline.control import simulate
     real = simulate.simulate_switched
-    monkeypatch.setattr(st, "simulate_switched",
+    monkeypatch.setattr(study_run, "simulate_switched",
                         lambda *a, **k: real(*a, **{**k, "max_events": 1}))
     study = two_point_study(source="my.toml")
-    with pytest.raises(st.SimulationError) as err:
+    with pytest.raises(SimulationError) as err:
         st.run_study(study)
     msg = str(err.value)
     assert msg.startswith("my.toml: pairs.peak_u1/night_u1, experiment 'kick': more than 1 ")

@@ -1,6 +1,6 @@
 import pandas as pd
 
-from pipeline.summary import chapter_table, errata, replication_verdict, study_table
+from pipeline.replication.summary import chapter_table, errata, replication_verdict, study_table
 
 
 def counts(**kw):

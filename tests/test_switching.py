@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from pipeline.simulate import simulate_linear
-from pipeline.switching import SwitchingError, mode, switching_matrix
+from pipeline.control.simulate import simulate_linear
+from pipeline.control.switching import SwitchingError, mode, switching_matrix
 from conftest import E1
 
 

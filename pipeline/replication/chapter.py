@@ -1,0 +1,193 @@
+"""What a chapter script shares: its inputs read and checked up front, a comparison
+ledger (``compare.Ledger``), the products it writes (``artifacts.Artifacts``), and one
+atomic finish.
+
+A chapter script says *which* models, designs, rules and printed values; designs and runs
+go through the study layer (``pipeline.study``), the numerics live in ``design``,
+``switching``, ``simulate`` and ``metrics``, and this module only keeps the books.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline.replication import claims
+from pipeline.replication import compare
+from pipeline.replication import forensic
+from pipeline.control import metrics
+from pipeline.runtime import progress
+from pipeline.present.artifacts import CSV_FLOAT, Artifacts
+from pipeline.errors import DataError
+from pipeline.io.model_file import load_models, require
+from pipeline.io.values import read_toml
+from pipeline.runtime.outputs import OutputDir
+from pipeline.present.report import Report, scoreboard, scoreboard_sentence, side_by_side
+from pipeline.study import switching_events
+
+ROOT = Path(__file__).resolve().parents[2]
+GRID_LEGEND = ("Every printed gain, matrix and table in the thesis's layout. Each cell: "
+               "**printed | ours** (ours at the printed scale, two digits finer). Green: "
+               "reproduced; amber: erratum (the print contradicts itself); red: differs; grey: "
+               "not compared. **†**: a named reading reproduces the print; **‡**: the note "
+               "states the cause (both listed under the grid). Hover over a cell for |diff|, "
+               "tolerance and note.")
+__all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts"]
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What the command line may change about a chapter run.
+
+    ``model``: a model file in the chapter's schema instead of ``data/models/<chapter>.toml``;
+    ``out``: the output folder (default ``reports/<chapter>``, or
+    ``reports/<chapter>-<model file name>`` when ``model`` is given, so a user's model never
+    overwrites the replication's own outputs).
+    """
+
+    model: Path | None = None
+    out: Path | None = None
+
+
+OPTIONS = RunOptions()     # set by ``pipeline.cli`` before it runs a chapter script
+
+
+class ChapterRun:
+    """One run of a chapter: its inputs, its ledger, its artifacts, written at the end.
+
+    Parameters
+    ----------
+    name : str
+        ``"chapter6"`` etc.; names the recording and the default output folder.
+    title : str
+        Report title.
+    model_file, printed_file : str or Path
+        Default data files (relative to the repository).
+    script : str
+        The chapter script's path, named under every table and figure.
+    options : RunOptions, optional
+        Model file and output folder overrides (default: what the command line set).
+
+    Attributes
+    ----------
+    models : dict of str to Model
+    printed : dict
+        The printed-value file, parsed.
+    ledger : compare.Ledger
+        Printed numbers against ours.
+    artifacts : artifacts.Artifacts
+        Tables, figures, recording and report to write.
+    """
+
+    def __init__(self, name, title, model_file, printed_file, script, options=None):
+        options = options or OPTIONS
+        self.name, self.script = name, script
+        progress.set_context(name)
+        self.model_file = options.model or ROOT / model_file
+        self.printed_file = ROOT / printed_file
+        default = f"{name}-{options.model.stem}" if options.model else name
+        # `make notebooks` points this at notebooks/ so a notebook writes nothing elsewhere
+        reports = Path(os.environ.get("PIPELINE_REPORTS", ROOT / "reports"))
+        self.out = OutputDir(options.out or reports / default)
+        self.models = load_models(self.model_file)
+        self.printed = read_toml(self.printed_file)
+        self.ledger = compare.Ledger(self.printed_file, self.printed)
+        self.artifacts = Artifacts(title, script, name)
+        self.report = self.artifacts.report
+        self.artifacts.report.text(f"**Models:** `{self._shown(self.model_file)}`; printed "
+                                   f"values: `{self._shown(self.printed_file)}`.")
+
+    @staticmethod
+    def _shown(path):
+        path = Path(path).resolve()
+        return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+
+    def need(self, names):
+        """Check the model file has these models; returns them in order."""
+        require(self.models, names, self.model_file)
+        return [self.models[n] for n in names]
+
+    def printed_list(self, key):
+        """The list of printed entries under ``key`` of the printed-value file."""
+        items = self.printed.get(key)
+        if not isinstance(items, list):
+            raise DataError(self.printed_file, key, "missing or not a list of tables")
+        return items
+
+    def add_switching_events(self, responses):
+        """The table of switches and sliding intervals of these switched runs."""
+        self.artifacts.add_table(
+            "switching_events", switching_counts(responses),
+            "Switches and sliding intervals of every switched run (exact simulator)",
+            "pipeline.control.simulate.simulate_switched")
+
+    def finish(self, extra_definitions=""):
+        """Write comparison, claims, tables, figures, recording and report; replace the old
+        outputs.
+
+        The report opens with the findings (the chapter's claims tested by
+        ``pipeline.replication.claims``), then the scoreboard, then every printed item beside
+        ours in its printed shape, then the script's sections (from its Markdown cells),
+        then the comparison's details.
+        """
+        report = self.artifacts.report
+        report.home = "../index.html"
+        report.sections_from_script(ROOT / self.script, preamble="What was run")
+        cmp = self.ledger.table()
+        findings = forensic.search(cmp, self.ledger.entries,
+                                   forensic.chapter_same_quantity(self.name, ROOT))
+        cmp = forensic.annotate(cmp, findings)
+
+        report.section("The comparison in detail")
+        report.text(compare.__doc__.split("\n\n", 1)[1])
+        self.artifacts.add_table(
+            "forensic_search", findings, "Forensic search: for every differing printed number, "
+            "the single typesetting changes and matrix checks that would explain it, and the "
+            "second printed number that confirms or contradicts each", "pipeline.replication.forensic.search",
+            verdict_column="")
+        report.text("**Definitions.** " + " ".join(
+            f"{k}: {v}." for k, v in metrics.DEFINITIONS.items()) + extra_definitions)
+        report.table(compare.summary(cmp), "Per printed item (gain vector, matrix, table): "
+                     "entries by verdict; worst |diff| / tolerance", verdict_column="")
+        report.table(cmp[~cmp.verdict.isin(["reproduced", "not-printed"])],
+                     f"Every printed number that is not reproduced, with its evidence (all "
+                     f"rows: `comparison.csv`, made by {self.script})")
+        found = claims.evaluate(self.name, self.artifacts.tables, cmp, models=self.models)
+
+        # What a reader needs first goes first: findings, scoreboard, print against ours.
+        front = Report(report.title)
+        front.section("Findings")
+        front.text(f"What the thesis claims about its results in this chapter, each tested "
+                   f"on our tables ({len(found)} claims, from `data/thesis/claims.toml`, tested "
+                   f"by `pipeline.replication.claims`; [claims.csv](claims.csv)).")
+        front.claims(found)
+        front.section("Scoreboard")
+        front.text(scoreboard_sentence(cmp) + " Every row: [comparison.csv](comparison.csv).")
+        front.table(scoreboard(cmp), "Printed numbers by verdict; a differing number is "
+                    "explained when a named reading reproduces the print or its note states "
+                    "the cause", "verdict")
+        front.section("Printed against ours")
+        front.grids(side_by_side(self.printed, cmp), GRID_LEGEND)
+        report.blocks[:0] = front.blocks
+        self.artifacts.add_csv("comparison.csv", cmp)
+        self.artifacts.add_csv("claims.csv", found)
+        self.artifacts.write(self.out, self.name)
+        counts = ", ".join(f"{r.verdict} {r.count}"
+                           for r in compare.scoreboard(cmp).itertuples())
+        print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}); "
+              f"outputs in {self.out.target}")
+        return cmp
+
+
+def experiment_name(key):
+    """A run key (tuple) as the text the tables show, e.g. ``scenario1/mB/d_delta``."""
+    return "/".join(map(str, key)) if isinstance(key, tuple) else str(key)
+
+
+def switching_counts(responses):
+    """Table of switches and sliding intervals per switched response (keys as in the
+    chapter; see :func:`pipeline.study.switching_events`)."""
+    return pd.DataFrame([{"experiment": experiment_name(key), **switching_events(r),
+                          "J": r.run.J} for key, r in responses.items()])

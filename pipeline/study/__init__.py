@@ -1,0 +1,50 @@
+"""Studies of switched control on your own system.
+
+A study names operating points (linearized plants ``dx/dt = A x + B u`` with any state and
+input names), the closed loops to design on them, the pairs of loops to switch between, the
+switching law and the experiments; :func:`run_study` designs, switches, simulates and
+measures, and returns a :class:`StudyResult` whose tables are pandas frames. The same
+functions serve the thesis's chapters (``pipeline.replication.chapter``) and a study file
+(:func:`load_study`, ``python -m pipeline study FILE.toml``).
+
+Conventions: ``u = −K x``; a loop is ``A − B K``; the master loop of a pair is the one
+Algorithm II keeps where ``xᵀSx ≤ 0``; ``J = ∫₀^T y² dt`` with ``y = C x`` the experiment's
+output.
+
+Examples
+--------
+Two operating points with inputs ``u1``, ``u2``, an LQR loop on ``u1`` at each, switched by
+Algorithm II on the first state:
+
+>>> import numpy as np
+>>> from pipeline.study import (Model, Loop, Lqr, Pair, AlgorithmII, Experiment, Study,
+...                             run_study)
+>>> A = np.array([[0.0, 1.0], [-1.0, -0.1]])
+>>> B = np.array([[0.0, 0.0], [1.0, 0.5]])
+>>> points = {"peak": Model("peak", A, B, ("x1", "x2"), ("u1", "u2")),
+...           "night": Model("night", 2 * A, B, ("x1", "x2"), ("u1", "u2"))}
+>>> study = Study("demo", points,
+...               loops=[Loop("peak_u1", "peak", ("u1",), Lqr()),
+...                      Loop("night_u1", "night", ("u1",), Lqr(R=[[0.1]]))],
+...               pairs=[Pair("peak_u1", "night_u1")],
+...               law=AlgorithmII(),
+...               experiments=[Experiment("kick", x0={"x1": 1.0}, output="x1")],
+...               horizon=10.0)
+>>> result = run_study(study)
+>>> perf = result.performance()
+>>> bool(perf.loc[perf.system == "peak_u1/night_u1", "J"].iloc[0]
+...      <= perf.loc[perf.system == "peak_u1", "J"].iloc[0])
+True
+"""
+from pipeline.control.model import Model
+from pipeline.study.file import load_study, parse_study
+from pipeline.study.result import StudyResult, switching_events
+from pipeline.study.run import (Design, Response, design_loop, grid, measure, run_study,
+                                single_response, switched_responses)
+from pipeline.study.spec import (AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
+                                 Lqr, Multistage, Pair, Place, RunKey, Study)
+
+__all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
+           "AlgorithmII", "Disturbance", "Experiment", "Study", "Design", "Response",
+           "RunKey", "StudyResult", "design_loop", "grid", "measure", "single_response",
+           "switched_responses", "switching_events", "run_study", "load_study", "parse_study"]

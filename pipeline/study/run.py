@@ -1,0 +1,362 @@
+"""Running a study: design every loop, compute each pair's switching law, simulate and
+measure every experiment (:func:`run_study`); the same functions serve the thesis's
+chapters."""
+from __future__ import annotations
+
+import sys
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.control import metrics
+from pipeline.control.design import lqr_gain, multistage_lqr_gains, place_gain, weights
+from pipeline.control.model import Model
+from pipeline.control.simulate import simulate_linear, simulate_switched
+from pipeline.control.switching import santarelli_matrix, santarelli_vectors, switching_matrix
+from pipeline.errors import DataError, DesignError, PipelineError, SimulationError, SwitchingError
+from pipeline.runtime.parallel import in_parallel
+from pipeline.study.result import StudyResult
+from pipeline.study.spec import (AlgorithmI, AlgorithmII, Experiment, Gain, Lqr, Multistage,
+                                 Place, RunKey)
+
+__all__ = ["Design", "Response", "design_loop", "grid", "measure", "single_response",
+           "switched_responses", "run_study"]
+
+SAMPLE_STEP = 1e-3          # s, uniform grid of Mp, Ts and the figures
+
+
+@dataclass
+class Design:
+    """One designed loop: gain ``K`` (u = −Kx), closed loop ``A_cl`` and what it came from."""
+
+    name: str
+    point: Model
+    inputs: tuple
+    method: object
+    K: np.ndarray
+    A_cl: np.ndarray
+
+    @property
+    def B(self):
+        return self.point.input_columns(self.inputs)
+
+
+@dataclass
+class Response:
+    """A simulated run sampled on the uniform grid, with its metrics."""
+
+    key: object
+    run: object
+    t: np.ndarray
+    y: np.ndarray
+    metrics: dict
+    n_states: int = 0             # plant states (a step disturbance adds one)
+
+    def states(self, t):
+        X = self.run.states(t)
+        return X[:, :self.n_states] if self.n_states else X
+
+
+# -- design ------------------------------------------------------------------------------
+def design_loop(point, inputs, method, name="", where=""):
+    """Design one closed loop on one operating point.
+
+    Parameters
+    ----------
+    point : Model
+    inputs : str or tuple of str
+        The input(s) the loop uses (columns of ``point.B``).
+    method : Lqr, Place, Multistage or Gain
+    name : str
+        Name of the loop, for the result and for error messages.
+    where : str
+        Where the loop is declared (file and key), prefixed to any error.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    DesignError
+        One line naming ``where``, the point and the inputs, and what failed.
+    """
+    inputs = (inputs,) if isinstance(inputs, str) else tuple(inputs)
+    B = point.input_columns(inputs)
+    context = where or (f"{point.source}: models.{point.name}" if point.source else point.name)
+    context += f" (point {point.name}, input {'+'.join(inputs)})"
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            K = _gain(point, B, method)
+    except DataError:
+        raise
+    except (PipelineError, np.linalg.LinAlgError, ValueError, RuntimeWarning) as exc:
+        raise DesignError(f"{context}: {_message(exc)}") from None
+    if K.shape != (len(inputs), point.A.shape[0]) or not np.all(np.isfinite(K)):
+        raise DesignError(f"{context}: the gain is not a finite {len(inputs)} x "
+                          f"{point.A.shape[0]} matrix")
+    return Design(name or f"{point.name}/{'+'.join(inputs)}", point, inputs, method, K,
+                  point.A - B @ K)
+
+
+def _gain(point, B, method):
+    A = point.A
+    if isinstance(method, Lqr):
+        C = point.output_row(method.output) if method.output else None
+        if method.rule == "custom":
+            Q0, R0 = np.eye(A.shape[0]), np.eye(B.shape[1])
+        else:
+            Q0, R0 = weights(method.rule, A, B, C)
+        # a given Q or R replaces the rule's own; the other keeps the rule's
+        Q, R = weights("custom", A, B, Q=Q0 if method.Q is None else method.Q,
+                       R=R0 if method.R is None else method.R)
+        return lqr_gain(A, B, Q, R)[0]
+    if isinstance(method, Place):
+        return place_gain(A, B, np.array([complex(p) for p in method.poles]))
+    if isinstance(method, Multistage):
+        if B.shape[1] != 1:
+            raise DesignError("multistage LQR needs one input")
+        return multistage_lqr_gains(A, B, method.stages, method.growth)[-1]
+    if isinstance(method, Gain):
+        return np.atleast_2d(np.asarray(method.K, float))
+    raise DesignError(f"unknown design method {method!r}")
+
+
+def _message(exc):
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
+# -- simulation --------------------------------------------------------------------------
+def grid(t_end, step=SAMPLE_STEP):
+    """The uniform sampling grid of ``[0, t_end]``."""
+    return np.linspace(0.0, t_end, int(round(t_end / step)) + 1)
+
+
+def measure(key, run, n_states=0, about_final=False):
+    """Sample a run on the uniform grid and compute Mp, Ts (2 %, 5 %) and J.
+
+    ``about_final``: measure Mp and Ts on ``y − y(T)`` (a step disturbance's response
+    settles away from 0).
+    """
+    t = grid(run.t_end)
+    y = run.outputs(t)[:, 0]
+    shifted = y - y[-1] if about_final else y
+    m = {"Mp": metrics.peak_overshoot(t, shifted),
+         "Ts2": metrics.settling_time(t, shifted, 0.02),
+         "Ts5": metrics.settling_time(t, shifted, 0.05),
+         "J": run.J}
+    return Response(key, run, t, y, m, n_states)
+
+
+def _switched_response(key, spec, n_states=0, about_final=False):
+    # module level: worker processes run it
+    try:
+        run = simulate_switched(*spec, label=str(key))
+    except SimulationError as exc:
+        raise SimulationError(f"{_run_name(key)}: {exc}") from None
+    return measure(key, run, n_states, about_final)
+
+
+def _run_name(key):
+    if isinstance(key, RunKey):
+        return f"pairs.{key.system}, experiment {key.experiment!r}"
+    return "run " + ("/".join(map(str, key)) if isinstance(key, tuple) else str(key))
+
+
+def single_response(key, A, C, x0, t_end):
+    """One closed loop ``dx/dt = A x`` from ``x0``, simulated exactly and measured."""
+    return measure(key, simulate_linear(A, C, x0, t_end, label=str(key)))
+
+
+def switched_responses(specs, n_states=None, about_final=None):
+    """Several switched runs ``{key: (A1, A2, S, C, x0, t_end)}`` on every core, in order.
+
+    Each run is exactly what ``simulate_switched`` gives; only where it runs differs.
+    """
+    n_states, about_final = n_states or {}, about_final or {}
+    args = [(k, v, n_states.get(k, 0), about_final.get(k, False)) for k, v in specs.items()]
+    return dict(zip(specs, in_parallel(_switched_response, args, what="switched runs")))
+
+
+# -- a whole study -----------------------------------------------------------------------
+def run_study(study, progress=False):
+    """Design every loop, compute each pair's switching law, run every experiment.
+
+    Parameters
+    ----------
+    study : Study
+    progress : bool
+        Print one line per stage to stderr.
+
+    Returns
+    -------
+    StudyResult
+    """
+    say = (lambda msg: print(f"[{study.name}] {msg}", file=sys.stderr, flush=True)) \
+        if progress else (lambda msg: None)
+    if progress:
+        from pipeline.runtime import progress as bars
+        bars.set_context(study.name)        # the switched runs' bar names the study too
+    _check_names(study)
+    designs = {}
+    for loop in study.loops:
+        designs[loop.name] = design_loop(study.points[loop.point], loop.inputs, loop.method,
+                                         loop.name, _where(study, f"loops.{loop.name}"))
+    say(f"designed {len(designs)} loops")
+    laws, singles, specs, shape = {}, {}, {}, {}
+    for exp in study.experiments:
+        for loop in study.loops:
+            d = designs[loop.name]
+            A, C, x0, aug = _plant_run(study, exp, d, d)
+            key = RunKey(loop.name, exp.name)
+            singles[key] = measure(key, simulate_linear(A, C, x0, study.horizon, str(key)),
+                                   d.A_cl.shape[0], aug)
+        for pair in study.pairs:
+            d1, d2 = designs[pair.master], designs[pair.alternate]
+            law = pair.law or study.law
+            S = _law_matrix(study, pair, law, d1, d2, _output_row(study, exp, d1.point))
+            laws[(pair.label, exp.name)] = S
+            A1, C, x0, aug = _plant_run(study, exp, d1, d1)
+            A2, _, _, _ = _plant_run(study, exp, d2, d1)
+            for d, A in ((d1, A1), (d2, A2)):     # each loop alone, from the pair's start
+                key = RunKey(d.name, exp.name, pair=pair.label)
+                singles[key] = measure(key, simulate_linear(A, C, x0, study.horizon,
+                                                            str(key)), d.A_cl.shape[0], aug)
+            if aug:
+                S = _pad(S)
+            key = RunKey(pair.label, exp.name, switched=True)
+            specs[key] = (A1, A2, S, C, x0, study.horizon)
+            shape[key] = (d1.A_cl.shape[0], aug)
+    say(f"ran {len(singles)} single loops; running {len(specs)} switched runs")
+    try:
+        switched = switched_responses(specs, {k: v[0] for k, v in shape.items()},
+                                {k: v[1] for k, v in shape.items()})
+    except SimulationError as exc:
+        raise SimulationError(f"{study.source}: {exc}" if study.source else str(exc)) from None
+    say("done")
+    return StudyResult(study, designs, laws, {**singles, **switched})
+
+
+def _where(study, key):
+    return f"{study.source}: {key}" if study.source else key
+
+
+def _check_names(study):
+    loops = {l.name for l in study.loops}
+    for loop in study.loops:
+        if loop.point not in study.points:
+            raise DataError(study.source, f"loops.{loop.name}.point",
+                            f"no operating point {loop.point!r} "
+                            f"(points: {', '.join(study.points)})")
+    by_name = {l.name: l for l in study.loops}
+    for i, pair in enumerate(study.pairs):
+        for role in ("master", "alternate"):
+            if getattr(pair, role) not in loops:
+                raise DataError(study.source, f"pairs[{i}].{role}",
+                                f"no loop {getattr(pair, role)!r} (loops: "
+                                f"{', '.join(sorted(loops))})")
+        states = [study.points[by_name[getattr(pair, r)].point].states
+                  for r in ("master", "alternate")]
+        if states[0] != states[1]:
+            raise DataError(study.source, f"pairs[{i}]", "the two loops' points have "
+                            f"different states ({', '.join(states[0])} / "
+                            f"{', '.join(states[1])}): a switched loop needs one state vector")
+    if not study.experiments:
+        raise DataError(study.source, "experiments", "the study has no experiment")
+
+
+def _state_vector(study, exp, point):
+    n = len(point.states)
+    where = f"experiments.{exp.name}.x0"
+    if exp.x0 is None:
+        return np.zeros(n)
+    if isinstance(exp.x0, dict):
+        x0 = np.zeros(n)
+        for name, value in exp.x0.items():
+            if name not in point.states:
+                raise DataError(study.source, f"{where}.{name}",
+                                f"no state {name!r} (states: {', '.join(point.states)})")
+            x0[point.states.index(name)] = float(value)
+        return x0
+    x0 = np.asarray(exp.x0, float)
+    if x0.shape != (n,):
+        raise DataError(study.source, where, f"has {x0.size} entries, the states are {n}")
+    return x0
+
+
+def _output_row(study, exp, point):
+    out = exp.output
+    where = f"experiments.{exp.name}.output"
+    if out is None:
+        raise DataError(study.source, where, "missing (a state name or a row of numbers)")
+    if isinstance(out, str):
+        if out not in point.states:
+            raise DataError(study.source, where,
+                            f"no state {out!r} (states: {', '.join(point.states)})")
+        return point.output_row(out)
+    C = np.atleast_2d(np.asarray(out, float))
+    if C.shape != (1, len(point.states)):
+        raise DataError(study.source, where, f"must be one row of {len(point.states)} numbers")
+    return C
+
+
+def _disturbance_column(study, exp, point):
+    d = exp.disturbance
+    where = f"experiments.{exp.name}.disturbance"
+    if (d.input is None) == (d.state is None):
+        raise DataError(study.source, where, "give exactly one of input or state")
+    if d.input is not None:
+        if d.input not in point.inputs:
+            raise DataError(study.source, f"{where}.input",
+                            f"point {point.name} has no input {d.input!r}")
+        return d.size * point.input_columns((d.input,))[:, 0]
+    if d.state not in point.states:
+        raise DataError(study.source, f"{where}.state", f"no state {d.state!r}")
+    return d.size * np.eye(len(point.states))[point.states.index(d.state)]
+
+
+def _plant_run(study, exp, design, master):
+    """(A, C, x0, augmented) of one loop under one experiment (``master``'s point sets
+    x0, C and an impulse's column; a step enters through the loop's own point)."""
+    x0 = _state_vector(study, exp, master.point)
+    C = _output_row(study, exp, master.point)
+    A = design.A_cl
+    d = exp.disturbance
+    if d is None:
+        return A, C, x0, False
+    if d.kind == "impulse":
+        return A, C, x0 + _disturbance_column(study, exp, master.point), False
+    if d.kind != "step":
+        raise DataError(study.source, f"experiments.{exp.name}.disturbance.kind",
+                        f"unknown kind {d.kind!r} (impulse, step)")
+    n = A.shape[0]
+    b = _disturbance_column(study, exp, design.point)
+    A_aug = np.zeros((n + 1, n + 1))
+    A_aug[:n, :n], A_aug[:n, n] = A, b
+    return A_aug, np.hstack([C, [[0.0]]]), np.append(x0, 1.0), True
+
+
+def _pad(S):
+    n = S.shape[0]
+    out = np.zeros((n + 1, n + 1))
+    out[:n, :n] = S
+    return out
+
+
+def _law_matrix(study, pair, law, d1, d2, C_exp):
+    where = _where(study, f"pairs.{pair.label}")
+    try:
+        if isinstance(law, AlgorithmII):
+            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            return switching_matrix(d1.A_cl, d2.A_cl, C)[0]
+        if isinstance(law, AlgorithmI):
+            return santarelli_matrix(*santarelli_vectors(d2.A_cl, partner=law.partner))
+    except SwitchingError as exc:
+        raise SwitchingError(f"{where} ({law.describe()}): {exc}") from None
+    raise DataError(study.source, f"pairs.{pair.label}.law", f"unknown law {law!r}")
+
+
+def _law_output(study, law, point):
+    return _output_row(study, Experiment("law", output=law.output), point)

@@ -1,0 +1,180 @@
+"""What a study declares: the loops to design, the pairs to switch and their law, the
+experiments to run. Plain frozen dataclasses; :mod:`pipeline.study.run` computes them."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmII", "AlgorithmI",
+           "Disturbance", "Experiment", "Study", "RunKey"]
+
+
+# -- what to design ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Lqr:
+    """LQR of ``∫ xᵀQx + uᵀRu dt``.
+
+    ``rule``: ``"bryson"`` (Q = I, R = I; the thesis's name for identity weights),
+    ``"boudarel"`` (Q = CᵀC with C the row of state ``output``, R = BᵀB), or ``"custom"``
+    (the given ``Q`` and ``R``). Giving ``Q`` or ``R`` alone keeps the other at I.
+    """
+
+    rule: str = "bryson"
+    Q: object = None
+    R: object = None
+    output: str | None = None
+
+    def describe(self):
+        given = [n for n, v in (("Q", self.Q), ("R", self.R)) if v is not None]
+        text = f"LQR ({self.rule})" + (f", C = {self.output}" if self.output else "")
+        return text + (f", {' and '.join(given)} given" if given else "")
+
+
+@dataclass(frozen=True)
+class Place:
+    """Pole placement: ``eig(A − BK) = poles`` (complex poles in conjugate pairs)."""
+
+    poles: tuple
+
+    def describe(self):
+        return "place " + ", ".join(_pole_text(complex(p)) for p in self.poles)
+
+
+def _pole_text(z):
+    return f"{z.real:.4g}" if z.imag == 0 else f"{z.real:.4g}{z.imag:+.4g}j"
+
+
+@dataclass(frozen=True)
+class Multistage:
+    """Multistage LQR (``pipeline.control.design.multistage_lqr_gains``); the last stage's gain."""
+
+    stages: int = 4
+    growth: float = 10.0
+
+    def describe(self):
+        return f"multistage LQR, stage {self.stages}"
+
+
+@dataclass(frozen=True)
+class Gain:
+    """A given gain ``K`` (m × n), e.g. one printed in a paper."""
+
+    K: object
+
+    def describe(self):
+        return "given gain"
+
+
+@dataclass(frozen=True)
+class Loop:
+    """A closed loop to design: an operating point, the input(s) it uses, the method."""
+
+    name: str
+    point: str
+    inputs: tuple
+    method: object = field(default_factory=Lqr)
+
+
+# -- what to switch, and how -------------------------------------------------------------
+@dataclass(frozen=True)
+class Pair:
+    """Two loops to switch between; ``master`` is Algorithm II's A1 (must be stable)."""
+
+    master: str
+    alternate: str
+    name: str | None = None
+    law: object = None          # overrides the study's law for this pair
+
+    @property
+    def label(self):
+        return self.name or f"{self.master}/{self.alternate}"
+
+
+@dataclass(frozen=True)
+class AlgorithmII:
+    """σ = 1 where ``xᵀSx ≤ 0``, S = −(A2ᵀT0 + T0A2 + CᵀC), A1ᵀT0 + T0A1 = −CᵀC.
+
+    ``output``: the state whose row is C, or a row of n numbers; None takes each
+    experiment's output (as the thesis does: S for Δδ with the Δδ experiment).
+    """
+
+    output: object = None
+
+    def describe(self):
+        return "Algorithm II" + (f" on {self.output}" if self.output is not None else "")
+
+
+@dataclass(frozen=True)
+class AlgorithmI:
+    """Santarelli's law with F1, F2 of the alternate loop (``switching.santarelli_vectors``);
+    ``partner`` is the stable mirror of the alternate loop's unstable eigenvalue."""
+
+    partner: float = -1.0
+
+    def describe(self):
+        return f"Algorithm I (partner {self.partner:g})"
+
+
+# -- what to run -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Disturbance:
+    """An impulse or a step of ``size`` on an input or on a state.
+
+    An impulse sets the state just after t = 0: ``x(0+) = x0 + size·b`` (b: the master
+    point's column of that input, or the unit vector of that state). A step adds
+    ``size·b`` to dx/dt for all t ≥ 0 (b: each loop's own point's column); it is simulated
+    exactly by one extra constant state, and Mp and Ts are then measured on ``y − y(T)``.
+    """
+
+    kind: str                     # "impulse" | "step"
+    size: float = 1.0
+    input: str | None = None
+    state: str | None = None
+
+    def describe(self):
+        return f"{self.kind} {self.size:g} on {self.input or self.state}"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An initial state and/or a disturbance, and the output y whose energy J measures.
+
+    ``x0``: a dict ``{state: value}`` or a full vector (default 0); ``output``: a state name
+    or a row of n numbers.
+    """
+
+    name: str
+    x0: object = None
+    output: object = None
+    disturbance: Disturbance | None = None
+
+
+@dataclass
+class Study:
+    """Everything a study runs: points, loops, pairs, law, experiments, horizon (s)."""
+
+    name: str
+    points: dict
+    loops: list
+    pairs: list
+    law: object = field(default_factory=AlgorithmII)
+    experiments: list = field(default_factory=list)
+    horizon: float = 30.0
+    title: str = ""
+    source: str = ""              # the study file, if any (named in every error)
+    sha256: str = ""
+
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """Which run: ``system`` is a loop name (single loop) or a pair label (switched).
+
+    ``pair``: for a single loop run as one of a pair's two loops, from that pair's start
+    (the master point's x(0+) and output, as the switched run): these are the runs the
+    switched one is compared with. Without it, the loop from its own point's start.
+    """
+
+    system: str
+    experiment: str
+    switched: bool = False
+    pair: str = ""
