@@ -292,8 +292,10 @@ class _Scanner:
     the methods below (the reference, same algorithm).
     """
 
-    def __init__(self, A, S, engine):
+    def __init__(self, A, S, engine, w=None):
         self.A, self.S, self.engine = A, S, engine
+        # 1 or 0 per state: the states whose |x|² scales the dead band (all, by default)
+        self.w = np.ones(A.shape[0]) if w is None else np.ascontiguousarray(w, float)
         self.SA = S @ A
         lam, V = np.linalg.eig(A)
         cond = np.linalg.cond(V)
@@ -322,7 +324,7 @@ class _Scanner:
         """
         if self.engine == "compiled":
             tau = kernel.first_exit(*self._kernel_args, np.ascontiguousarray(x0, float),
-                                    float(side), float(tau_max))
+                                    float(side), float(tau_max), self.w)
             if np.isnan(tau):
                 raise SimulationError("a crossing of xᵀSx = 0 could not be bracketed")
             return None if tau < 0 else float(tau)
@@ -381,7 +383,7 @@ class _Scanner:
             fb = side * _rows_quad(Xb, S)
             dfb = side * 2.0 * _rows_quad(Xb, SA)
             F, D = np.concatenate([[fa], fb]), np.concatenate([[dfa], dfb])
-            flagged = np.nonzero((fb < -DEAD_BAND * np.einsum("ij,ij->i", Xb, Xb) * s_max)
+            flagged = np.nonzero((fb < -DEAD_BAND * np.einsum("ij,ij,j->i", Xb, Xb, self.w) * s_max)
                                  | _may_dip(F[:-1], D[:-1], F[1:], D[1:], h))[0]
             for j in flagged:
                 xa = x if j == 0 else Xb[j - 1]
@@ -395,11 +397,11 @@ class _Scanner:
     def _interval_hit(self, xa, fa, dfa, fb, dfb, h, xb, side):
         """Offset in (0, h] where side·g is below the dead band, or None."""
         s_max = np.abs(self.S).max() + TINY
-        if fb < -DEAD_BAND * float(xb @ xb) * s_max:
+        if fb < -DEAD_BAND * float(xb * xb @ self.w) * s_max:
             return h
         for tc in _dip_candidates(fa, dfa, fb, dfb, h):
             xc = expm(self.A * tc) @ xa
-            if side * self.g(xc) < -DEAD_BAND * float(xc @ xc) * s_max:
+            if side * self.g(xc) < -DEAD_BAND * float(xc * xc @ self.w) * s_max:
                 return tc
         return None
 
@@ -416,8 +418,11 @@ class _Scanner:
         if lo == 0.0 and not f(0.0) > 0.0:
             f0 = f
             f = lambda s: 1e-300 if s == 0.0 else f0(s)
-        return brentq(f, lo, hit, xtol=REFINE_XTOL * max(1.0, t_a),
-                      rtol=4 * np.finfo(float).eps, maxiter=200)
+        try:
+            return brentq(f, lo, hit, xtol=REFINE_XTOL * max(1.0, t_a),
+                          rtol=4 * np.finfo(float).eps, maxiter=200)
+        except ValueError:      # as the compiled scanner's NaN: the simulator's failure
+            raise SimulationError("a crossing of xᵀSx = 0 could not be bracketed") from None
 
 
 def _level_of(fastest):
@@ -489,7 +494,7 @@ def _check_engine(engine):
 
 
 def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
-                      sliding_rtol=1e-11, engine="compiled"):
+                      sliding_rtol=1e-11, engine="compiled", plant_states=None):
     """Two closed loops switched by ``σ = 1 if xᵀSx ≤ 0 else 2``, exactly.
 
     Parameters
@@ -511,43 +516,71 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
     engine : {"compiled", "python"}
         Compiled kernels with the closed-form tail on rays (default), or the pure-Python
         reference (numpy scanner, scipy LSODA while sliding, no tail).
+    plant_states : int, optional
+        The first ``plant_states`` entries of x are the plant's, the rest constant exogenous
+        states (a step disturbance's): the tolerances (dead band, tangency, start on the
+        surface) scale with |x|² and ‖A‖ of the plant part only, so they follow the motion
+        and not the size of the constant. Default: every state is the plant's.
 
     Returns
     -------
     Run
+
+    Raises
+    ------
+    SimulationError
+        More than ``max_events`` events, a failed sliding integration, or a state from which
+        no motion (either mode, sliding) advances time.
+
+    Time always advances: a motion chosen at a surface state that advances no time there
+    (the scanner finds its mode leaving its region at once: a grazing or tangency the
+    first-derivative test of :func:`motion_after_surface` misjudged, a state at the cone's
+    vertex or edge where ``Sx ≈ 0``, a slide that exits where it entered) is not chosen
+    again at that state; the next candidate is decided by :func:`_next_untried`.
     """
     _check_engine(engine)
     # contiguous float arrays: the compiled kernels are compiled for exactly these
     A1, A2, S = (np.ascontiguousarray(v, float) for v in (A1, A2, S))
     C, x0 = np.atleast_2d(np.asarray(C, float)), np.ascontiguousarray(x0, float)
     Q = np.ascontiguousarray(C.T @ C)
-    scanners = {MODE1: _Scanner(A1, S, engine), MODE2: _Scanner(A2, S, engine)}
+    m = x0.size if plant_states is None else int(plant_states)
+    w = np.zeros(x0.size)
+    w[:m] = 1.0                                 # the states the tolerances measure
+    scanners = {MODE1: _Scanner(A1, S, engine, w), MODE2: _Scanner(A2, S, engine, w)}
     A_of = {MODE1: A1, MODE2: A2}
     SA1, SA2 = S @ A1, S @ A2
     energy = kernel.output_energy_matrix if engine == "compiled" else output_energy_matrix
-    push_scale = PUSH_TOL * (np.abs(S).max() * max(np.abs(A1).max(), np.abs(A2).max()) + TINY)
+    push_scale = PUSH_TOL * (np.abs(S).max() * max(np.abs(A1[:m, :m]).max(),
+                                                   np.abs(A2[:m, :m]).max()) + TINY)
 
-    def after_surface(kind, x, start=False):
-        xx = float(x @ x)
-        return motion_after_surface(kind, float(2.0 * x @ SA1 @ x), float(2.0 * x @ SA2 @ x),
-                                    push_scale * xx, start)
+    def after_surface(kind, x, start=False, tried=()):
+        xx = float(x * x @ w)
+        nxt = motion_after_surface(kind, float(2.0 * x @ SA1 @ x), float(2.0 * x @ SA2 @ x),
+                                   push_scale * xx, start)
+        return _next_untried(nxt, tried, float(x @ S @ x), t)
 
     pieces, t, x = [], 0.0, x0.copy()
     kind = MODE1 if float(x @ S @ x) <= 0.0 else MODE2
-    if abs(float(x @ S @ x)) <= ON_SURFACE * float(x @ x) * np.abs(S).max():
+    if abs(float(x @ S @ x)) <= ON_SURFACE * float(x * x @ w) * np.abs(S).max():
         kind = after_surface(kind, x, start=True)
     events = 0
+    tried = set()           # motions that advanced no time from the current state
     while t < t_end:
         events += 1
         if events > max_events:
             raise SimulationError(f"more than {max_events} switching events before "
                                   f"t = {t:.6g} s (of {t_end:g} s); raise max_events")
         if kind == SLIDING:
-            motion, kind = sliding_motion(A1, A2, S, Q, x, t, t_end, sliding_rtol, engine)
-            pieces += motion
-            t = motion[-1].t1
-            if t < t_end:
-                x = onto_surface(S, motion[-1].x1)
+            motion, nxt = sliding_motion(A1, A2, S, Q, x, t, t_end, sliding_rtol, engine)
+            if motion[-1].t1 - t > MIN_PIECE * max(1.0, t):
+                pieces += motion
+                t, tried = motion[-1].t1, set()
+                if t < t_end:
+                    x = onto_surface(S, motion[-1].x1)
+                kind = nxt
+            else:                               # exits where it entered: no piece
+                tried.add(SLIDING)
+                kind = _next_untried(nxt, tried, float(x @ S @ x), t)
             continue
         A = A_of[kind]
         side = -1 if kind == MODE1 else +1
@@ -556,10 +589,36 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
         if t1 - t > MIN_PIECE * max(1.0, t):    # a zero-length mode (grazing) is no piece
             W, Phi = energy(A, Q, t1 - t)
             pieces.append(ModePiece(kind, t, t1, x, float(x @ W @ x), A))
-            x, t = Phi @ x, t1
+            x, t, tried = Phi @ x, t1, set()
+        else:
+            tried.add(kind)     # its motion leaves its region at once: not this mode here
         if tau is not None:
-            kind = after_surface(kind, x)
+            kind = after_surface(kind, x, tried=tried)
     return Run(pieces, t_end, C, label, engine)
+
+
+def _next_untried(nxt, tried, g, t):
+    """``nxt`` unless it was tried at this state and advanced no time; then the next
+    candidate by the direction of motion.
+
+    A mode tried in vain leaves its own region at once: its trajectory (the scanner's, to
+    all orders, not the first derivative) goes to the other side of the surface. If the
+    other mode was not tried, it is next; if it too leaves its region at once, both
+    trajectories cross into each other's region and the motion slides. A slide tried in
+    vain gives way to the mode of the side the state is on, then the other. With all three
+    tried the state is one no motion leaves: a simulator failure, never a silent stall.
+    """
+    if nxt not in tried:
+        return nxt
+    if nxt == SLIDING:
+        order = (MODE1, MODE2) if g <= 0.0 else (MODE2, MODE1)
+    else:
+        order = (MODE2 if nxt == MODE1 else MODE1, SLIDING)
+    for alt in order:
+        if alt not in tried:
+            return alt
+    raise SimulationError(f"no motion advances from the state at t = {t:.9g} s: both "
+                          f"modes leave their regions at once and sliding exits at once")
 
 
 def onto_surface(S, x):

@@ -56,6 +56,10 @@ DIRECTION_TOL = 1e-10     # the closed-form tail needs κ·ε below this (ε: di
 SETTLE_WINDOW = 0.1       # s: the direction must stand still over this long to be tested
 OFFSET_GROWTH = 100.0     # a slide's entry g may grow this much relative to |x|², no more
 MAX_SLIDE_STEPS = 500_000  # steps per call (dense output ~0.3 kB each): a runaway is an error
+EXIT_PROBES = 8           # the exit functions are also checked at this many points per step:
+                          # an exit and a return within one step (the motion passing the
+                          # cone's edge, where Sx = 0 and d1, d2 both change sign) leave the
+                          # step ends' signs as they were
 
 # DOP853 (Hairer's) as scipy.integrate.DOP853; the field is autonomous, so no stage times
 _NS = _dop.N_STAGES
@@ -419,13 +423,22 @@ def _dip_candidates(fa, dfa, fb, dfb, h):
 
 
 @_jit
-def _interval_hit(A, S, xa, fa, dfa, fb, dfb, h, xb, side, s_max):
+def _wdot(x, w):
+    """``Σ wᵢ xᵢ²``: |x|² over the states the tolerances measure (w: 1 or 0 per state)."""
+    s = 0.0
+    for i in range(x.size):
+        s += w[i] * x[i] * x[i]
+    return s
+
+
+@_jit
+def _interval_hit(A, S, xa, fa, dfa, fb, dfb, h, xb, side, s_max, w):
     """Offset in (0, h] where side·g is below the dead band, or −1."""
-    if fb < -DEAD_BAND * _dot(xb, xb) * s_max:
+    if fb < -DEAD_BAND * _wdot(xb, w) * s_max:
         return h
     for tc in _dip_candidates(fa, dfa, fb, dfb, h):
         xc = _matvec(expm(A * tc), xa)
-        if side * _quad(xc, S) < -DEAD_BAND * _dot(xc, xc) * s_max:
+        if side * _quad(xc, S) < -DEAD_BAND * _wdot(xc, w) * s_max:
             return tc
     return -1.0
 
@@ -482,8 +495,11 @@ def scanner_powers(A, levels):
 
 
 @_jit
-def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, tau_max):
+def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, tau_max, w):
     """Smallest τ in (0, τ_max] where ``side·xᵀSx`` turns negative along ``e^{Aτ}x0``; −1: none.
+
+    ``w`` (1 or 0 per state) picks the states whose |x|² scales the dead band: all of them,
+    or the plant's where constant exogenous states (a step's) are appended.
 
     ``powers[k, i] = Φ_k^{i+1}`` with ``Φ_k = e^{A·MAX_STEP/2^k}`` (i < BLOCK). ``NaN`` means a
     crossing was seen but could not be bracketed (the caller raises). The algorithm is the
@@ -504,7 +520,7 @@ def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, t
             h = tau_max - tau
             xb = _matvec(expm(A * h), x)
             hit = _interval_hit(A, S, x, fa, dfa, side * _quad(xb, S),
-                                side * 2.0 * _quad(xb, SA), h, xb, side, s_max)
+                                side * 2.0 * _quad(xb, SA), h, xb, side, s_max, w)
             if hit < 0:
                 return -1.0
             return tau + _refine(A, S, x, hit, side, tau)
@@ -516,11 +532,11 @@ def first_exit(A, S, SA, powers, abs_rates, Vinv, VSV, floor, modal, x0, side, t
         for j in range(m):
             fa_j = fa if j == 0 else fb[j - 1]
             dfa_j = dfa if j == 0 else dfb[j - 1]
-            crossed = fb[j] < -DEAD_BAND * _dot(Xb[j], Xb[j]) * s_max
+            crossed = fb[j] < -DEAD_BAND * _wdot(Xb[j], w) * s_max
             if crossed or _may_dip(fa_j, dfa_j, fb[j], dfb[j], h):
                 xa = x if j == 0 else Xb[j - 1]
                 hit = _interval_hit(A, S, xa, fa_j, dfa_j, fb[j], dfb[j], h, Xb[j], side,
-                                    s_max)
+                                    s_max, w)
                 if hit >= 0:
                     t_a = tau + j * h
                     return t_a + _refine(A, S, xa, hit, side, t_a)
@@ -663,6 +679,42 @@ def _exit_root(A1, A2, S, t_old, t, y_old, F, which, f_old, f_new):
             return s
         st[4] = _exit_on_dense(A1, A2, S, t_old, h, y_old, F, which, s)
     return st[1]
+
+
+@_jit
+def _exit_root_in(A1, A2, S, t_old, h, y_old, F, which, a, b, f_a, f_b):
+    """:func:`_exit_root` on the part ``[a, b]`` of the step from ``t_old`` of length h."""
+    st = _brent_start(a, b, f_a, f_b)
+    for _ in range(100):
+        done, s = _brent_next(st, 4 * EPS, 4 * EPS)
+        if done:
+            return s
+        st[4] = _exit_on_dense(A1, A2, S, t_old, h, y_old, F, which, s)
+    return st[1]
+
+
+@_jit
+def _exit_inside(A1, A2, S, t_old, h, y_old, F, e1, e2):
+    """The first exit inside a step seen at the EXIT_PROBES − 1 interior points of its dense
+    output (d1 falling through 0: 1, d2 rising through 0: 2): (time, which); which = 0: none
+    before the last part of the step (the step ends decide, as before)."""
+    a, f1, f2 = t_old, e1, e2
+    for q in range(1, EXIT_PROBES):
+        b = t_old + h * q / EXIT_PROBES
+        d1, d2 = _exits(A1, A2, S, _dense_at(b, t_old, h, y_old, F))
+        down1 = f1 >= 0 and d1 <= 0
+        up2 = f2 <= 0 and d2 >= 0
+        if down1 or up2:
+            root, which = np.inf, 0
+            if down1:
+                root, which = _exit_root_in(A1, A2, S, t_old, h, y_old, F, 1, a, b, f1, d1), 1
+            if up2:
+                r = _exit_root_in(A1, A2, S, t_old, h, y_old, F, 2, a, b, f2, d2)
+                if r < root:
+                    root, which = r, 2
+            return root, which
+        a, f1, f2 = b, d1, d2
+    return 0.0, 0
 
 
 @_jit
@@ -811,7 +863,13 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
             _filippov(A1, A2, S, Q, z, f, work)
         else:
             _copy(f, f_new)
-        # terminal events (scipy: sign change between step ends, brentq on the dense output)
+        # terminal events (scipy: sign change between step ends, brentq on the dense output),
+        # first at the step's interior points
+        root, which = _exit_inside(A1, A2, S, t_old, h, Y[steps - 1], F[steps - 1], e1, e2)
+        if which != 0:
+            z_stop = _dense_at(root, t_old, h, Y[steps - 1], F[steps - 1])
+            return (EXIT_TO_MODE1 if which == 1 else EXIT_TO_MODE2), root, z_stop, \
+                T[:steps + 1], Y[:steps], F[:steps]
         e1_new, e2_new = _exits(A1, A2, S, z)
         down1 = e1 >= 0 and e1_new <= 0
         up2 = e2 <= 0 and e2_new >= 0

@@ -309,3 +309,152 @@ def test_sliding_motion_is_the_same_in_both_engines():
         assert all(p.kind == SLIDING for p in pieces)
         assert sum(p.J for p in pieces) == pytest.approx((np.exp(-1.0) - np.exp(-8.0)) / 2,
                                                          rel=1e-10)
+
+
+# ---- issue 24: time always advances ----------------------------------------------------------
+# Sweep task 80 of data/sweeps/default.toml (P = 1.2, xBV = 0.2, input mB): S has rank 2, so
+# xᵀSx = 0 is a pair of hyperplanes; the slide from t = 0.2508 s passes their common edge
+# (Sx = 0, where d1 and d2 both change sign) inside one DOP853 step.
+_T80_A1 = np.array([
+    [0.0, 377.0, 0.0, 0.0],
+    [-0.1188547548509141, -9.814408572238298, 0.40854297201985673, 0.017658509823004608],
+    [-0.1327251174735064, -9.641288925773429, 0.08795519271047975, 0.21560237833667031],
+    [79.92194166015862, 3592.9964293729286, -527.9181396555072, -26.464675102437933]])
+_T80_A2 = np.array([
+    [0.0, 377.0, 0.0, 0.0],
+    [-1.2811069656441278, -81.12353654779332, 8.058759834019416, 0.3005368396442396],
+    [-1.2744759714753708, -79.69257126203378, 7.603227312112382, 0.49349092236584546],
+    [505.41554248937575, 29698.842778852322, -3328.616894631446, -130.02474410849896]])
+# task 84 (P = 1.2, xBV = 0.4, mB): the same at t = 7.153 s, after a 6.7-s mode
+_T84_A1 = np.array([
+    [0.0, 377.0, 0.0, 0.0],
+    [-0.095606017579545, -9.35793817023236, 0.3518520998314109, 0.016878848761557857],
+    [-0.11661286067978419, -9.705858374864093, 0.05779195863343145, 0.2157617429379626],
+    [95.75524945492829, 5509.785025780508, -631.307161164458, -29.937961382847668]])
+_T84_A2 = np.array([
+    [0.0, 377.0, 0.0, 0.0],
+    [-1.0479317040720095, -79.7690423064466, 6.8886962867013555, 0.26901418887591527],
+    [-1.1043452085214853, -82.73478764667757, 6.837670468424647, 0.47727126115989993],
+    [656.4674182736323, 46966.57178383538, -4480.082987793165, -178.39069703472975]])
+
+
+def test_an_exit_and_return_within_one_sliding_step_is_seen():
+    # Before: the compiled slide took one 11.5-ms step across the edge; d2 rose through 0 at
+    # 0.25208 s (the exit to mode 2) and fell back before the step's end, so the slide ran
+    # on to the edge (0.25952 s), "exited" to mode 1 there and stalled (next test). Now the
+    # exit functions are probed inside each step. Reference: the frozen-mode run at
+    # h = 1e-7 s (J 2.07865718535e-8 on [0, 0.3]; 1.87e-17 from h = 1e-6, so ~1e-9 rel),
+    # whose chattering ends at 0.252054 s.
+    C = np.array([[0.0, 1.0, 0.0, 0.0]])
+    S = switching_matrix(_T80_A1, _T80_A2, C)[0]
+    for engine in sim.ENGINES:
+        run = simulate_switched(_T80_A1, _T80_A2, S, C, E2 * 1e-3, 0.3, engine=engine)
+        assert [s[0] for s in run.segments()] == [2, 1, SLIDING, 2]
+        assert run.sliding_intervals[0][1] == pytest.approx(0.2520835316, abs=1e-8)
+        assert run.J == pytest.approx(2.0786571853525678e-08, rel=1e-8)
+
+
+@pytest.mark.parametrize("A1, A2, t_stall", [(_T80_A1, _T80_A2, 0.259518),
+                                             (_T84_A1, _T84_A2, 7.15319)])
+def test_the_default_sweeps_stuck_runs_finish(A1, A2, t_stall):
+    # Both stalled at t_stall with any event cap: a slide's exit to mode 1 on the edge of the
+    # cone, where one Newton step leaves g slightly positive and mode 1's trajectory goes on
+    # into g > 0: the scanner returned τ = 0, the piece was dropped and, mode 2 pushing down
+    # (dg2 < −tol), mode 1 was kept again. Now a motion that advances no time is not chosen
+    # again at that state.
+    C = np.array([[0.0, 1.0, 0.0, 0.0]])
+    S = switching_matrix(A1, A2, C)[0]
+    runs = [simulate_switched(A1, A2, S, C, E2 * 1e-3, 10.0, max_events=50, engine=e)
+            for e in sim.ENGINES]
+    assert runs[0].n_switches == runs[1].n_switches <= 6
+    assert runs[0].J == pytest.approx(runs[1].J, rel=1e-9)
+    assert runs[0].pieces[-1].t1 == 10.0
+
+
+def test_a_motion_that_advances_no_time_is_not_tried_again():
+    # mode 1 left its region at once: mode 2, then (if it too) sliding; a slide that exits
+    # where it entered gives way to the side's mode; with all three tried, an error that
+    # names the simulator (never a stall, never a design or physics failure)
+    assert sim._next_untried(sim.MODE1, {sim.MODE1}, 0.0, 1.0) == sim.MODE2
+    assert sim._next_untried(sim.MODE1, {sim.MODE1, sim.MODE2}, 0.0, 1.0) == SLIDING
+    assert sim._next_untried(sim.MODE2, {sim.MODE2}, 0.0, 1.0) == sim.MODE1
+    assert sim._next_untried(SLIDING, {SLIDING}, 1e-20, 1.0) == sim.MODE2
+    assert sim._next_untried(SLIDING, {SLIDING, sim.MODE2}, 1e-20, 1.0) == sim.MODE1
+    assert sim._next_untried(sim.MODE2, set(), 0.0, 1.0) == sim.MODE2
+    with pytest.raises(SimulationError, match="no motion advances"):
+        sim._next_untried(sim.MODE1, {sim.MODE1, sim.MODE2, SLIDING}, 0.0, 1.0)
+
+
+def _random_stable_pair(rng, n):
+    """Two LQR loops of a random plant (badly scaled, like the machine's 377), S, C."""
+    A = rng.standard_normal((n, n)) / np.sqrt(n)
+    B = rng.standard_normal((n, 1))
+    D = np.diag(10.0 ** rng.uniform(-1.0, 1.0, n))           # a diagonal similarity
+    A, B = D @ A @ np.linalg.inv(D), D @ B
+    C = rng.standard_normal((1, n)) @ np.linalg.inv(D)
+    A1 = A - B @ lqr_gain(A, B, np.eye(n), np.eye(1))[0]
+    A2 = A - B @ lqr_gain(A, B, np.eye(n), 10.0 ** rng.uniform(-3, 0) * np.eye(1))[0]
+    if max(np.linalg.eigvals(A1).real.max(), np.linalg.eigvals(A2).real.max()) >= 0:
+        raise ArithmeticError("an LQR loop of this draw is not stable (rounding)")
+    return A1, A2, switching_matrix(A1, A2, C)[0], C
+
+
+def _starts(rng, A1, A2, S):
+    """Initial states: random; on the surface; on its edge (Sx = 0: S has rank 2 for one
+    input); near the edge; and the states where a first run's slides ended (tangential:
+    d1 or d2 = 0 there)."""
+    n = S.shape[0]
+    a, b = rng.standard_normal(n), rng.standard_normal(n)
+    # on the surface: g(a + s b) = 0
+    qa, qab, qb = a @ S @ a, a @ S @ b, b @ S @ b
+    disc = qab ** 2 - qa * qb
+    out = [a]
+    if disc >= 0 and qb != 0:
+        out.append(a + (-qab + np.sqrt(disc)) / qb * b)
+    w, V = np.linalg.eigh(S)
+    edge = V[:, np.argsort(np.abs(w))[:max(1, n - 2)]] @ rng.standard_normal(max(1, n - 2))
+    out += [edge, edge + 1e-9 * np.linalg.norm(edge) * a / np.linalg.norm(a)]
+    return [x / np.linalg.norm(x) for x in out]
+
+
+def _no_stall(n_pairs, seed):
+    rng = np.random.default_rng(seed)
+    failures = []
+    for k in range(n_pairs):
+        n = int(rng.integers(2, 31)) if k % 3 else int(rng.integers(2, 7))
+        try:
+            A1, A2, S, C = _random_stable_pair(rng, n)
+        except Exception:                  # a draw LQR cannot design for: not the simulator's
+            continue
+        T = 3.0
+        for i, x0 in enumerate(_starts(rng, A1, A2, S)):
+            engine = "python" if (k + i) % 4 == 0 else "compiled"
+            try:
+                run = simulate_switched(A1, A2, S, C, x0, T, max_events=2000, engine=engine)
+            except SimulationError as exc:     # a failure left is the simulator's, not a stall
+                assert "switching events" not in str(exc) and "no motion" not in str(exc), \
+                    f"seed {seed} pair {k} n {n} start {i} {engine}: {exc}"
+                failures.append(str(exc))
+                continue
+            assert run.pieces[-1].t1 == T          # (J itself: not this test's subject)
+            ends = [p.t1 for p in run.pieces if p.kind == SLIDING and p.t1 < T]
+            for t_exit in ends[:2]:        # restart on the exits: tangential states
+                x = run.states([t_exit])[0]
+                try:
+                    r2 = simulate_switched(A1, A2, S, C, x, 1.0, max_events=2000,
+                                           engine=engine)
+                except SimulationError as exc:
+                    assert "switching events" not in str(exc) and "no motion" not in str(exc)
+                    failures.append(str(exc))
+                    continue
+                assert r2.pieces[-1].t1 == 1.0
+    return failures
+
+
+def test_random_pairs_never_stall():
+    # seeded random stable pairs of 2–30 states, starts random, on the surface, on the cone's
+    # edge and near it, and at slide exits (tangential). PIPELINE_RANDOM_PAIRS=2000 for the
+    # long version.
+    import os
+    failures = _no_stall(int(os.environ.get("PIPELINE_RANDOM_PAIRS", "12")), 24)
+    assert len(failures) <= 0.01 * int(os.environ.get("PIPELINE_RANDOM_PAIRS", "12")) * 6
