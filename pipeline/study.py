@@ -178,7 +178,10 @@ class Disturbance:
     An impulse sets the state just after t = 0: ``x(0+) = x0 + size·b`` (b: the master
     point's column of that input, or the unit vector of that state). A step adds
     ``size·b`` to dx/dt for all t ≥ 0 (b: each loop's own point's column); it is simulated
-    exactly by one extra constant state, and Mp and Ts are then measured on ``y − y(T)``.
+    exactly by one extra constant state equal to ``size`` (the run is then homogeneous in
+    (x0, size): J/size² does not depend on the size), and Mp and Ts are then measured on
+    ``y − y(T)``. The switching law acts on the plant states only, and the simulator's
+    tolerances scale with them, not with the constant.
     """
 
     kind: str                     # "impulse" | "step"
@@ -363,7 +366,8 @@ def measure(key, run, n_states=0, about_final=False):
 def _switched_response(key, spec, n_states=0, about_final=False):
     # module level: worker processes run it
     try:
-        run = simulate_switched(*spec, label=str(key))
+        # the tolerances measure the plant's states, not a step's constant one
+        run = simulate_switched(*spec, label=str(key), plant_states=n_states or None)
     except SimulationError as exc:
         raise SimulationError(f"{_run_name(key)}: {exc}") from None
     return measure(key, run, n_states, about_final)
@@ -543,9 +547,12 @@ def _plant_run(study, exp, design, master):
                         f"unknown kind {d.kind!r} (impulse, step)")
     n = A.shape[0]
     b = _disturbance_column(study, exp, design.point)
+    # the constant state is the size and its column the unit step's: the augmented motion
+    # is then linear in (x0, size), as the loops are (a constant 1 would not scale with them)
+    w0 = float(d.size)
     A_aug = np.zeros((n + 1, n + 1))
-    A_aug[:n, :n], A_aug[:n, n] = A, b
-    return A_aug, np.hstack([C, [[0.0]]]), np.append(x0, 1.0), True
+    A_aug[:n, :n], A_aug[:n, n] = A, (b / w0 if w0 != 0.0 else 0.0 * b)
+    return A_aug, np.hstack([C, [[0.0]]]), np.append(x0, w0), True
 
 
 def _pad(S):

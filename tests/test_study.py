@@ -373,3 +373,35 @@ def test_a_typo_in_a_point_is_an_unknown_key(study_file):
                                                          "[points.valley]\nstate = [\"a\"]\n"))
     with pytest.raises(DataError, match=r"points\.valley\.state: unknown key"):
         st.load_study(study_file)
+
+
+@pytest.mark.parametrize("inp", ["u1", "u2"])
+def test_a_step_experiment_is_homogeneous_in_its_size_and_matches_the_chattering_limit(inp):
+    # issue 24: the constant state was 1 whatever the size, so the tolerances (scaled by the
+    # augmented |x|²) and the start at x = 0 depended on the size: before the fix
+    # J(0.01)/J(100)·1e4 − 1 was 1.1e-4 (u1) and −2.9e-6 (u2), with σ = 1 where xᵀSx > 0.
+    from pipeline.simulate import simulate_fixed_step
+    J, runs = {}, {}
+    for size in (0.01, 100.0):
+        e = st.Experiment("step", output="angle",
+                          disturbance=st.Disturbance("step", size, input=inp))
+        result = st.run_study(two_point_study(experiments=[e], horizon=6.0))
+        resp = result.runs[st.RunKey("peak_u1/night_u1", "step", switched=True)]
+        J[size], runs[size] = resp.metrics["J"] / size ** 2, (result, e, resp)
+    assert J[0.01] == pytest.approx(J[100.0], rel=1e-9)
+    result, e, resp = runs[100.0]
+    S = result.laws[("peak_u1/night_u1", "step")]
+    t = resp.t[1:]                           # t = 0 is the vertex x = 0, where g = 0
+    X, sig = resp.states(t), resp.run.sigma(t)
+    g = np.einsum("ij,jk,ik->i", X, S, X)
+    outside = np.ones(t.size, bool)
+    for a, b in resp.run.sliding_intervals:
+        outside &= ~((t >= a - 1e-9) & (t <= b + 1e-9))
+    assert np.all(np.where(sig[outside] == 1, g[outside] <= 0, g[outside] > 0))
+    # chattering limit: frozen-mode runs at h = 1e-4, 1e-5, extrapolated (first order); the
+    # extrapolation moves J by 1.4e-8 (relative) from h = 1e-5, so 1e-7 is a safe bound
+    d1, d2 = result.designs["peak_u1"], result.designs["night_u1"]
+    A1, C, x0, _ = st._plant_run(result.study, e, d1, d1)
+    A2 = st._plant_run(result.study, e, d2, d1)[0]
+    Jh = [simulate_fixed_step(A1, A2, st._pad(S), C, x0, 6.0, h).J for h in (1e-4, 1e-5)]
+    assert resp.metrics["J"] == pytest.approx((10 * Jh[1] - Jh[0]) / 9, rel=1e-7)
