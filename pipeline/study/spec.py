@@ -122,7 +122,10 @@ class Disturbance:
     An impulse sets the state just after t = 0: ``x(0+) = x0 + size·b`` (b: the master
     point's column of that input, or the unit vector of that state). A step adds
     ``size·b`` to dx/dt for all t ≥ 0 (b: each loop's own point's column); it is simulated
-    exactly by one extra constant state, and Mp and Ts are then measured on ``y − y(T)``.
+    exactly by one extra constant state equal to ``size`` (the run is then homogeneous in
+    (x0, size): J/size² does not depend on the size), and Mp and Ts are then measured on
+    ``y − y(T)``. The switching law acts on the plant states only, and the simulator's
+    tolerances scale with them, not with the constant.
     """
 
     kind: str                     # "impulse" | "step"
