@@ -11,6 +11,9 @@ CHAPTERS := chapter4 chapter5 chapter6 chapter7
 .PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics sweep sweep-bench
 
 EXAMPLE := reports/studies/two_points/report.html
+# ANDES, the peer simulator of the cross-checks (tests and the physics study); defined
+# before `all` names it (a variable defined later is empty there).
+PEERS := $(VENV)/.peers
 
 # One process: imports once, runs every out-of-date stage (chapters, the example study,
 # physics; inputs as in the rules below) two at a time, then the index.
@@ -23,8 +26,6 @@ $(STAMP): pyproject.toml constraints.txt
 	$(VENV)/bin/rerun analytics disable >/dev/null  # the rerun CLI must never phone home
 	touch $@
 
-# ANDES, the peer simulator of the cross-checks (tests and the physics study).
-PEERS := $(VENV)/.peers
 $(PEERS): $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[test,peers]'
 	touch $@
@@ -43,6 +44,7 @@ reports/index.html: $(STAMP) $(LIB) chapters/index.py $(CHAPTERS:%=reports/%/rep
 	$(PY) -m pipeline conclusions
 	$(PY) -m pipeline index
 
+# The tests (tests/test_layout.py checks the layout's import contract too).
 test: $(STAMP) $(PEERS)
 	$(PY) -m pytest -q
 

@@ -33,6 +33,7 @@ from pipeline.control.design import multistage_weights
 from pipeline.study import (Gain, Lqr, Multistage, design_loop, single_response,
                             switched_responses)
 from pipeline.control.switching import output_gramian, switching_matrix
+from pipeline.study.selection import choose_pair
 
 run = ChapterRun("chapter7", "Chapter 7 — multi-LQR designs and switching between them",
                  model_file="data/models/chapter7.toml",
@@ -144,12 +145,12 @@ for r in prelim.itertuples():
                         f"Ch. 7, Table {table} (cells lost in the text)", q, getattr(r, q))
 art.add_table("mp_ts_7_1-7_3", prelim, "Tables 7.1–7.3: Mp and Ts of each design alone",
               "pipeline.control.metrics")
-choice = metrics.choose_pair(prelim, by=("load",))
+choice = choose_pair(prelim, by=("load",))
 choice["thesis"] = choice["load"].map(THESIS_PAIRS)
 art.add_table("pair_7_4", choice, "Table 7.4 derived from our Tables 7.1–7.3: the design "
               "with the smallest mean |Mp| (K1) and, of the others, the one with the "
               "smallest mean Ts2 (K2); `thesis` is the pair the text names",
-              "pipeline.control.metrics.choose_pair")
+              "pipeline.study.selection.choose_pair")
 
 # %% [markdown]
 # ## §7.3 — the six printed switching matrices

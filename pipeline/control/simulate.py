@@ -539,62 +539,89 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
     again at that state; the next candidate is decided by :func:`_next_untried`.
     """
     _check_engine(engine)
-    # contiguous float arrays: the compiled kernels are compiled for exactly these
-    A1, A2, S = (np.ascontiguousarray(v, float) for v in (A1, A2, S))
-    C, x0 = np.atleast_2d(np.asarray(C, float)), np.ascontiguousarray(x0, float)
-    Q = np.ascontiguousarray(C.T @ C)
-    m = x0.size if plant_states is None else int(plant_states)
-    w = np.zeros(x0.size)
-    w[:m] = 1.0                                 # the states the tolerances measure
-    scanners = {MODE1: _Scanner(A1, S, engine, w), MODE2: _Scanner(A2, S, engine, w)}
-    A_of = {MODE1: A1, MODE2: A2}
-    SA1, SA2 = S @ A1, S @ A2
-    energy = kernel.output_energy_matrix if engine == "compiled" else output_energy_matrix
-    push_scale = PUSH_TOL * (np.abs(S).max() * max(np.abs(A1[:m, :m]).max(),
-                                                   np.abs(A2[:m, :m]).max()) + TINY)
-
-    def after_surface(kind, x, start=False, tried=()):
-        xx = float(x * x @ w)
-        nxt = motion_after_surface(kind, float(2.0 * x @ SA1 @ x), float(2.0 * x @ SA2 @ x),
-                                   push_scale * xx, start)
-        return _next_untried(nxt, tried, float(x @ S @ x), t)
-
-    pieces, t, x = [], 0.0, x0.copy()
-    kind = MODE1 if float(x @ S @ x) <= 0.0 else MODE2
-    if abs(float(x @ S @ x)) <= ON_SURFACE * float(x * x @ w) * np.abs(S).max():
-        kind = after_surface(kind, x, start=True)
+    run = _Switching(A1, A2, S, C, x0, engine, plant_states, sliding_rtol)
+    kind = run.first_motion()
     events = 0
-    tried = set()           # motions that advanced no time from the current state
-    while t < t_end:
+    while run.t < t_end:
         events += 1
         if events > max_events:
             raise SimulationError(f"more than {max_events} switching events before "
-                                  f"t = {t:.6g} s (of {t_end:g} s); raise max_events")
-        if kind == SLIDING:
-            motion, nxt = sliding_motion(A1, A2, S, Q, x, t, t_end, sliding_rtol, engine)
-            if motion[-1].t1 - t > MIN_PIECE * max(1.0, t):
-                pieces += motion
-                t, tried = motion[-1].t1, set()
-                if t < t_end:
-                    x = onto_surface(S, motion[-1].x1)
-                kind = nxt
-            else:                               # exits where it entered: no piece
-                tried.add(SLIDING)
-                kind = _next_untried(nxt, tried, float(x @ S @ x), t)
-            continue
-        A = A_of[kind]
+                                  f"t = {run.t:.6g} s (of {t_end:g} s); raise max_events")
+        kind = run.slide(t_end) if kind == SLIDING else run.follow_mode(kind, t_end)
+    return Run(run.pieces, t_end, run.C, label, engine)
+
+
+class _Switching:
+    """The state of one switched simulation (pieces so far, t, x, the motions tried in vain
+    at the current state) and its steps: a mode until it leaves its region, a slide until it
+    exits, and the choice of what follows a state on the surface."""
+
+    def __init__(self, A1, A2, S, C, x0, engine, plant_states, sliding_rtol):
+        # contiguous float arrays: the compiled kernels are compiled for exactly these
+        A1, A2, S = (np.ascontiguousarray(v, float) for v in (A1, A2, S))
+        self.A1, self.A2, self.S = A1, A2, S
+        self.C = np.atleast_2d(np.asarray(C, float))
+        self.x = np.ascontiguousarray(x0, float).copy()
+        self.Q = np.ascontiguousarray(self.C.T @ self.C)
+        self.engine, self.rtol = engine, sliding_rtol
+        m = self.x.size if plant_states is None else int(plant_states)
+        self.w = np.zeros(self.x.size)
+        self.w[:m] = 1.0                        # the states the tolerances measure
+        self.scanners = {MODE1: _Scanner(A1, S, engine, self.w),
+                         MODE2: _Scanner(A2, S, engine, self.w)}
+        self.A_of = {MODE1: A1, MODE2: A2}
+        self.SA1, self.SA2 = S @ A1, S @ A2
+        self.energy = kernel.output_energy_matrix if engine == "compiled" \
+            else output_energy_matrix
+        self.push_scale = PUSH_TOL * (np.abs(S).max() * max(np.abs(A1[:m, :m]).max(),
+                                                            np.abs(A2[:m, :m]).max()) + TINY)
+        self.pieces, self.t, self.tried = [], 0.0, set()
+
+    def _g(self):
+        return float(self.x @ self.S @ self.x)
+
+    def first_motion(self):
+        """The mode of the side x0 is on, or the motion leaving the surface it starts on."""
+        kind = MODE1 if self._g() <= 0.0 else MODE2
+        if abs(self._g()) <= ON_SURFACE * float(self.x * self.x @ self.w) * np.abs(self.S).max():
+            kind = self.after_surface(kind, start=True)
+        return kind
+
+    def after_surface(self, kind, start=False):
+        """The motion after the surface state x, avoiding those tried there in vain."""
+        x = self.x
+        nxt = motion_after_surface(kind, float(2.0 * x @ self.SA1 @ x),
+                                   float(2.0 * x @ self.SA2 @ x),
+                                   self.push_scale * float(x * x @ self.w), start)
+        return _next_untried(nxt, self.tried, self._g(), self.t)
+
+    def slide(self, t_end):
+        """Slide until an exit or t_end; the next motion."""
+        motion, nxt = sliding_motion(self.A1, self.A2, self.S, self.Q, self.x, self.t,
+                                     t_end, self.rtol, self.engine)
+        if motion[-1].t1 - self.t > MIN_PIECE * max(1.0, self.t):
+            self.pieces += motion
+            self.t, self.tried = motion[-1].t1, set()
+            if self.t < t_end:
+                self.x = onto_surface(self.S, motion[-1].x1)
+            return nxt
+        self.tried.add(SLIDING)                 # exits where it entered: no piece
+        return _next_untried(nxt, self.tried, self._g(), self.t)
+
+    def follow_mode(self, kind, t_end):
+        """Run mode ``kind`` until it leaves its region or t_end; the next motion."""
+        A = self.A_of[kind]
         side = -1 if kind == MODE1 else +1
-        tau = scanners[kind].first_exit(x, side, t_end - t)
-        t1 = t_end if tau is None else t + tau
-        if t1 - t > MIN_PIECE * max(1.0, t):    # a zero-length mode (grazing) is no piece
-            W, Phi = energy(A, Q, t1 - t)
-            pieces.append(ModePiece(kind, t, t1, x, float(x @ W @ x), A))
-            x, t, tried = Phi @ x, t1, set()
+        tau = self.scanners[kind].first_exit(self.x, side, t_end - self.t)
+        t1 = t_end if tau is None else self.t + tau
+        if t1 - self.t > MIN_PIECE * max(1.0, self.t):  # a zero-length mode (grazing): none
+            W, Phi = self.energy(A, self.Q, t1 - self.t)
+            self.pieces.append(ModePiece(kind, self.t, t1, self.x,
+                                         float(self.x @ W @ self.x), A))
+            self.x, self.t, self.tried = Phi @ self.x, t1, set()
         else:
-            tried.add(kind)     # its motion leaves its region at once: not this mode here
-        if tau is not None:
-            kind = after_surface(kind, x, tried=tried)
-    return Run(pieces, t_end, C, label, engine)
+            self.tried.add(kind)    # its motion leaves its region at once: not this mode here
+        return kind if tau is None else self.after_surface(kind)
 
 
 def _next_untried(nxt, tried, g, t):

@@ -718,18 +718,157 @@ def _exit_inside(A1, A2, S, t_old, h, y_old, F, e1, e2):
 
 
 @_jit
+def _dop853_attempt(A1, A2, S, Q, z, f, h, atol, rtol, K, zs, z_new, f_new, work):
+    """One DOP853 step of length h from ``z`` (slope ``f``): stages into K, the new state
+    and slope into ``z_new``, ``f_new``; returns scipy's error norm of the step."""
+    N = z.size
+    _copy(K[0], f)
+    for s in range(1, _NS):
+        for i in range(N):
+            acc = 0.0
+            for j in range(s):
+                acc += _A[s, j] * K[j, i]
+            zs[i] = z[i] + acc * h
+        _filippov(A1, A2, S, Q, zs, K[s], work)
+    for i in range(N):
+        acc = 0.0
+        for j in range(_NS):
+            acc += _B[j] * K[j, i]
+        z_new[i] = z[i] + h * acc
+    _filippov(A1, A2, S, Q, z_new, f_new, work)
+    _copy(K[_NS], f_new)
+    e5 = 0.0
+    e3 = 0.0
+    for i in range(N):
+        scale = atol + max(abs(z[i]), abs(z_new[i])) * rtol
+        a5 = 0.0
+        a3 = 0.0
+        for j in range(_NS + 1):
+            a5 += _E5[j] * K[j, i]
+            a3 += _E3[j] * K[j, i]
+        e5 += (a5 / scale) ** 2
+        e3 += (a3 / scale) ** 2
+    if e5 == 0 and e3 == 0:
+        return 0.0
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * N)
+
+
+@_jit
+def _accepted_step(A1, A2, S, Q, z, f, t, t_end, h_abs, max_step, rtol, atol, steps,
+                   K, zs, z_new, f_new, work):
+    """scipy's RungeKutta._step_impl: shrink h until a step is accepted.
+
+    Returns (status, t_new, h, next h_abs): status REACHED_END when a step was accepted,
+    else STEP_TOO_SMALL or TOO_MANY_STEPS."""
+    min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+    if h_abs > max_step:
+        h_abs = max_step
+    elif h_abs < min_step:
+        h_abs = min_step
+    rejected = False
+    while True:
+        if h_abs < min_step or steps >= MAX_SLIDE_STEPS:
+            return (STEP_TOO_SMALL if h_abs < min_step else TOO_MANY_STEPS), t, 0.0, h_abs
+        t_new = min(t + h_abs, t_end)
+        h = t_new - t
+        h_abs = abs(h)
+        error_norm = _dop853_attempt(A1, A2, S, Q, z, f, h, atol, rtol, K, zs, z_new,
+                                     f_new, work)
+        if error_norm < 1:
+            factor = MAX_FACTOR if error_norm == 0 else \
+                min(MAX_FACTOR, SAFETY * error_norm ** ERROR_EXPONENT)
+            if rejected:
+                factor = min(1.0, factor)
+            return REACHED_END, t_new, h, h_abs * factor
+        h_abs *= max(MIN_FACTOR, SAFETY * error_norm ** ERROR_EXPONENT)
+        rejected = True
+
+
+@_jit
+def _dense_coefficients(A1, A2, S, Q, z, z_new, f_new, h, K, zs, work, F_row):
+    """scipy's DOP853._dense_output_impl: the extra stages, then the step's coefficients."""
+    N = z.size
+    for s in range(_NS + 1, _NSE):
+        for i in range(N):
+            acc = 0.0
+            for j in range(s):
+                acc += _A_EXTRA[s - _NS - 1, j] * K[j, i]
+            zs[i] = z[i] + acc * h
+        _filippov(A1, A2, S, Q, zs, K[s], work)
+    for i in range(N):
+        dy = z_new[i] - z[i]
+        F_row[0, i] = dy
+        F_row[1, i] = h * K[0, i] - dy
+        F_row[2, i] = 2 * dy - h * (f_new[i] + K[0, i])
+    for r in range(_POWER - 3):
+        for i in range(N):
+            acc = 0.0
+            for j in range(_NSE):
+                acc += _D[r, j] * K[j, i]
+            F_row[3 + r, i] = h * acc
+
+
+@_jit
+def _grown(T, Y, F, steps):
+    """Twice the room for step ends, starts and dense coefficients (loops: numba compiles
+    them faster than slice copies)."""
+    cap = 2 * Y.shape[0]
+    N = Y.shape[1]
+    T2 = np.empty(cap + 1)
+    _copy(T2, T[:steps + 1])
+    Y2 = np.empty((cap, N))
+    F2 = np.empty((cap, _POWER, N))
+    for r in range(steps):
+        _copy(Y2[r], Y[r])
+        for q in range(_POWER):
+            _copy(F2[r, q], F[r, q])
+    return T2, Y2, F2
+
+
+@_jit
+def _exit_at_step_end(A1, A2, S, t_old, t, y_old, F_row, e1, e2, e1_new, e2_new):
+    """scipy's terminal events: a sign change of d1 (falling) or d2 (rising) between the step
+    ends, located by brentq on the dense output; (time, which), which = 0: none."""
+    down1 = e1 >= 0 and e1_new <= 0
+    up2 = e2 <= 0 and e2_new >= 0
+    root, which = np.inf, 0
+    if down1:
+        root, which = _exit_root(A1, A2, S, t_old, t, y_old, F_row, 1, e1, e1_new), 1
+    if up2:
+        r = _exit_root(A1, A2, S, t_old, t, y_old, F_row, 2, e2, e2_new)
+        if r < root:
+            root, which = r, 2
+    return root, which
+
+
+@_jit
+def _back_onto_level(A1, A2, S, Q, z, f, f_new, g0, xx0, work):
+    """After a step, put z back on the level of g it started on (one Newton step), and f at
+    the new z. The field conserves g, so an integration error in g would stay while |x|²
+    decays like e^{2μt}; relative to |x|² it would grow until the motion exits for nothing.
+    The start's own small g (the crossing's tolerance) is kept as the exact motion keeps it
+    until |x|² has decayed OFFSET_GROWTH-fold; from there its share of |x|² is kept."""
+    n = z.size - 1
+    if _onto_level(S, z, g0 * min(1.0, OFFSET_GROWTH * (_dot(z[:n], z[:n])) / xx0), work):
+        _filippov(A1, A2, S, Q, z, f, work)
+    else:
+        _copy(f, f_new)
+
+
+@_jit
 def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, settle_window,
           settle_tol, g0, xx0):
     """Integrate the Filippov sliding motion from ``z0 = [x0, J0]`` at t0 until an exit or t_end.
 
     DOP853 exactly as scipy's (tableau, error norm, step-size rules, dense output) on
     ``z = [x, J]``. Exits as scipy's terminal events: exit to mode 1 when ``d1`` falls through
-    0, to mode 2 when ``d2`` rises through 0, located by brentq on the dense output. At each
-    step end from ``check_from`` on, the motion stops with DIRECTION_SETTLED when its
-    direction ``x/|x|`` has moved less than ``settle_tol`` over ``settle_window`` seconds (the
-    caller checks the fixed direction and finishes in closed form, or calls again). After
-    each step the state is put back on the level of g it entered the slide with (``g0`` at
-    ``|x|² = xx0``; see OFFSET_GROWTH), ``atol = atol_rel × max|x|``.
+    0, to mode 2 when ``d2`` rises through 0, located by brentq on the dense output (also
+    looked for at EXIT_PROBES points inside each step). At each step end from
+    ``check_from`` on, the motion stops with DIRECTION_SETTLED when its direction ``x/|x|``
+    has moved less than ``settle_tol`` over ``settle_window`` seconds (the caller checks the
+    fixed direction and finishes in closed form, or calls again). After each step the state
+    is put back on the level of g it entered the slide with (``g0`` at ``|x|² = xx0``; see
+    OFFSET_GROWTH), ``atol = atol_rel × max|x|``.
 
     Returns
     -------
@@ -738,153 +877,44 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
     """
     N = z0.size
     n = N - 1
-    z = z0.copy()
-    f = np.empty(N)
-    work = np.empty(N)
-    zs = np.empty(N)
+    z, f, work, zs = z0.copy(), np.empty(N), np.empty(N), np.empty(N)
+    z_new, f_new, K = np.empty(N), np.empty(N), np.empty((_NSE, N))
     _filippov(A1, A2, S, Q, z, f, work)
-    cap = 64
-    T = np.empty(cap + 1)
-    Y = np.empty((cap, N))
-    F = np.empty((cap, _POWER, N))
+    T, Y, F = np.empty(64 + 1), np.empty((64, N)), np.empty((64, _POWER, N))
     T[0] = t0
     steps = 0
     t = t0
     h_abs = _initial_step(A1, A2, S, Q, t0, z, t_end, max_step, f, rtol,
                           atol_rel * np.abs(z[:n]).max())
-    K = np.empty((_NSE, N))
     e1, e2 = _exits(A1, A2, S, z)
-    status = REACHED_END
-    z_new = np.empty(N)
-    f_new = np.empty(N)
     t_ref, u_ref = -1.0, np.zeros(n)
     while t < t_end:
-        # one accepted step (scipy's RungeKutta._step_impl)
-        min_step = 10 * abs(np.nextafter(t, np.inf) - t)
-        if h_abs > max_step:
-            h_abs = max_step
-        elif h_abs < min_step:
-            h_abs = min_step
-        rejected = False
         # atol follows |x|: a slide may decay by many orders, and its motion is homogeneous
         atol = atol_rel * np.abs(z[:n]).max()
-        while True:
-            if h_abs < min_step or steps >= MAX_SLIDE_STEPS:
-                return (STEP_TOO_SMALL if h_abs < min_step else TOO_MANY_STEPS), t, z, \
-                    T[:steps + 1], Y[:steps], F[:steps]
-            t_new = t + h_abs
-            if t_new - t_end > 0:
-                t_new = t_end
-            h = t_new - t
-            h_abs = abs(h)
-            _copy(K[0], f)
-            for s in range(1, _NS):
-                for i in range(N):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += _A[s, j] * K[j, i]
-                    zs[i] = z[i] + acc * h
-                _filippov(A1, A2, S, Q, zs, K[s], work)
-            for i in range(N):
-                acc = 0.0
-                for j in range(_NS):
-                    acc += _B[j] * K[j, i]
-                z_new[i] = z[i] + h * acc
-            _filippov(A1, A2, S, Q, z_new, f_new, work)
-            _copy(K[_NS], f_new)
-            e5 = 0.0
-            e3 = 0.0
-            for i in range(N):
-                scale = atol + max(abs(z[i]), abs(z_new[i])) * rtol
-                a5 = 0.0
-                a3 = 0.0
-                for j in range(_NS + 1):
-                    a5 += _E5[j] * K[j, i]
-                    a3 += _E3[j] * K[j, i]
-                e5 += (a5 / scale) ** 2
-                e3 += (a3 / scale) ** 2
-            if e5 == 0 and e3 == 0:
-                error_norm = 0.0
-            else:
-                error_norm = h_abs * e5 / math.sqrt((e5 + 0.01 * e3) * N)
-            if error_norm < 1:
-                if error_norm == 0:
-                    factor = MAX_FACTOR
-                else:
-                    factor = min(MAX_FACTOR, SAFETY * error_norm ** ERROR_EXPONENT)
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs *= factor
-                break
-            h_abs *= max(MIN_FACTOR, SAFETY * error_norm ** ERROR_EXPONENT)
-            rejected = True
-        # dense output of the step (scipy's DOP853._dense_output_impl)
-        for s in range(_NS + 1, _NSE):
-            for i in range(N):
-                acc = 0.0
-                for j in range(s):
-                    acc += _A_EXTRA[s - _NS - 1, j] * K[j, i]
-                zs[i] = z[i] + acc * h
-            _filippov(A1, A2, S, Q, zs, K[s], work)
-        if steps == cap:
-            cap *= 2
-            T2 = np.empty(cap + 1)
-            _copy(T2, T[:steps + 1])
-            Y2 = np.empty((cap, N))
-            F2 = np.empty((cap, _POWER, N))
-            for r in range(steps):
-                _copy(Y2[r], Y[r])
-                for q in range(_POWER):
-                    _copy(F2[r, q], F[r, q])
-            T, Y, F = T2, Y2, F2
-        for i in range(N):
-            dy = z_new[i] - z[i]
-            F[steps, 0, i] = dy
-            F[steps, 1, i] = h * K[0, i] - dy
-            F[steps, 2, i] = 2 * dy - h * (f_new[i] + K[0, i])
-        for r in range(_POWER - 3):
-            for i in range(N):
-                acc = 0.0
-                for j in range(_NSE):
-                    acc += _D[r, j] * K[j, i]
-                F[steps, 3 + r, i] = h * acc
+        status, t_new, h, h_abs = _accepted_step(A1, A2, S, Q, z, f, t, t_end, h_abs,
+                                                 max_step, rtol, atol, steps, K, zs, z_new,
+                                                 f_new, work)
+        if status != REACHED_END:
+            return status, t, z, T[:steps + 1], Y[:steps], F[:steps]
+        if steps == Y.shape[0]:
+            T, Y, F = _grown(T, Y, F, steps)
+        _dense_coefficients(A1, A2, S, Q, z, z_new, f_new, h, K, zs, work, F[steps])
         _copy(Y[steps], z)
         T[steps + 1] = t_new
         steps += 1
-        t_old = t
-        t = t_new
+        t_old, t = t, t_new
         _copy(z, z_new)
-        # back onto the level of g it started on (manifold projection, one Newton step): the
-        # field conserves g, so an integration error in g would stay while |x|² decays like
-        # e^{2μt}; relative to |x|² it would grow until the motion exits for nothing. The
-        # start's own small g (the crossing's tolerance) is kept as the exact motion keeps it
-        # until |x|² has decayed OFFSET_GROWTH-fold; from there its share of |x|² is kept.
-        if _onto_level(S, z, g0 * min(1.0, OFFSET_GROWTH * (_dot(z[:n], z[:n])) / xx0), work):
-            _filippov(A1, A2, S, Q, z, f, work)
-        else:
-            _copy(f, f_new)
-        # terminal events (scipy: sign change between step ends, brentq on the dense output),
-        # first at the step's interior points
+        _back_onto_level(A1, A2, S, Q, z, f, f_new, g0, xx0, work)
         root, which = _exit_inside(A1, A2, S, t_old, h, Y[steps - 1], F[steps - 1], e1, e2)
+        if which == 0:
+            e1_new, e2_new = _exits(A1, A2, S, z)
+            root, which = _exit_at_step_end(A1, A2, S, t_old, t, Y[steps - 1], F[steps - 1],
+                                            e1, e2, e1_new, e2_new)
+            e1, e2 = e1_new, e2_new
         if which != 0:
             z_stop = _dense_at(root, t_old, h, Y[steps - 1], F[steps - 1])
             return (EXIT_TO_MODE1 if which == 1 else EXIT_TO_MODE2), root, z_stop, \
                 T[:steps + 1], Y[:steps], F[:steps]
-        e1_new, e2_new = _exits(A1, A2, S, z)
-        down1 = e1 >= 0 and e1_new <= 0
-        up2 = e2 <= 0 and e2_new >= 0
-        if down1 or up2:
-            root, which = np.inf, 0
-            for ev in (1, 2):
-                if (ev == 1 and down1) or (ev == 2 and up2):
-                    r = _exit_root(A1, A2, S, t_old, t, Y[steps - 1], F[steps - 1], ev,
-                                   e1 if ev == 1 else e2, e1_new if ev == 1 else e2_new)
-                    if r < root:
-                        root, which = r, ev
-            z_stop = _dense_at(root, t_old, h, Y[steps - 1], F[steps - 1])
-            return (EXIT_TO_MODE1 if which == 1 else EXIT_TO_MODE2), root, z_stop, \
-                T[:steps + 1], Y[:steps], F[:steps]
-        e1, e2 = e1_new, e2_new
         # has the direction stopped turning? (its change over the last window)
         if t >= check_from and t < t_end:
             u = z[:n] / math.sqrt(_dot(z[:n], z[:n]))      # a new array: u_ref may keep it
@@ -894,7 +924,7 @@ def slide(A1, A2, S, Q, z0, t0, t_end, rtol, atol_rel, max_step, check_from, set
                 if math.sqrt(_dot(u - u_ref, u - u_ref)) <= settle_tol:
                     return DIRECTION_SETTLED, t, z, T[:steps + 1], Y[:steps], F[:steps]
                 t_ref, u_ref = t, u
-    return status, t, z, T[:steps + 1], Y[:steps], F[:steps]
+    return REACHED_END, t, z, T[:steps + 1], Y[:steps], F[:steps]
 
 
 # ---- fixed step ---------------------------------------------------------------------------
