@@ -26,7 +26,8 @@ from pipeline.control import metrics
 from pipeline.replication import summary
 from pipeline.replication.compare import __doc__ as TOLERANCE_RULE
 from pipeline.runtime.outputs import write_atomically
-from pipeline.present.report import Report, scoreboard_sentence
+from pipeline.replication.report import ThesisReport
+from pipeline.replication.scoreboard import scoreboard_sentence
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = ["chapter4", "chapter5", "chapter6", "chapter7"]
@@ -142,8 +143,8 @@ def build(reports):
     comparisons = summary.load_comparisons(reports, CHAPTERS)
     claims = read_claims(reports)
     studies = summary.study_table(comparisons, STUDIES)
-    report = Report("Replication of 'Optimal Switching Strategy for Power System with FACTS "
-                    "Based Controllers'", toc_levels=(2,))
+    report = ThesisReport("Replication of 'Optimal Switching Strategy for Power System with "
+                          "FACTS Based Controllers'", toc_levels=(2,))
     report.text("Every number the thesis prints, compared with what we compute from its own "
                 "models, and its claims tested on our tables (made by `chapters/index.py`).")
     main_findings(report, reports, comparisons, claims, studies)

@@ -30,6 +30,7 @@ from pipeline.physics import nonlinear
 from pipeline.physics import plant as physics
 from pipeline.replication import physics_fits
 from pipeline.present.artifacts import Artifacts
+from pipeline.present.document import Heading, Table, Text
 from pipeline.replication.chapter import OPTIONS, ROOT
 from pipeline.replication import compare
 from pipeline.replication.compare import Ledger, scoreboard
@@ -300,10 +301,8 @@ findings = [
     f"exact linear motion switches {int(sw['switches linear'].sum())} times (it slides "
     "instead).",
 ]
-art.report.blocks.insert(0, ("p", "\n".join(findings)))
-art.report.blocks.insert(0, ("h", 2, "Findings"))
-art.report.blocks.insert(2, ("t", scoreboard(cmp), "Regenerated model entries by verdict",
-                             "verdict"))
+art.report.blocks[:0] = [Heading(2, "Findings"), Text("\n".join(findings)),
+                         Table(scoreboard(cmp), "Regenerated model entries by verdict")]
 art.report.table(cmp, "Every regenerated entry against the model file (tolerance: half a "
                  "unit of the last digit the file holds)")
 art.add_csv("comparison.csv", cmp)

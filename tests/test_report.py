@@ -1,20 +1,27 @@
 """Reports show the findings: Markdown rendered (and escaped), sections with a contents list,
 long tables folded, every printed item beside ours in its printed shape, claims first, and an
 index whose every link resolves."""
+import ast
 import html
 import re
 import runpy
 import subprocess
 import sys
 import tomllib
+import zlib
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from pipeline.present.artifacts import Artifacts
+from pipeline.present.document import LONG_TABLE, Figure, Heading, Report, Table, Text
+from pipeline.present.markdown import render, render_inline, slug
 from pipeline.replication.chapter import ROOT
-from pipeline.present.report import (LONG_TABLE, Report, inline_html, markdown_html, scoreboard,
-                             scoreboard_sentence, side_by_side, slug)
+from pipeline.replication.claims_table import evidence_markdown
+from pipeline.replication.grids import VERDICT_MARKS, side_by_side
+from pipeline.replication.report import ThesisReport
+from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence
 
 GOLDEN = Path(__file__).parent / "golden"
 CHAPTERS = ["chapter4", "chapter5", "chapter6", "chapter7"]
@@ -35,7 +42,7 @@ def page_of(report, base="."):
     ("`tables/x.csv`", "<code>tables/x.csv</code>"),
     ("``reproduced`` and `a`", "<code>reproduced</code> and <code>a</code>"),
     ("`a < b & c`", "<code>a &lt; b &amp; c</code>"),
-    ("**Set-up.** rest", "<b>Set-up.</b> rest"),
+    ("**Set-up.** rest", "<strong>Set-up.</strong> rest"),
     ("an *italic* word", "an <em>italic</em> word"),
     ("d_delta and mp_ts_j_6_8 stay", "d_delta and mp_ts_j_6_8 stay"),
     ("2 * 3 * 4 and A*B", "2 * 3 * 4 and A*B"),
@@ -43,24 +50,35 @@ def page_of(report, base="."):
     ("<script>alert(1)</script>", "&lt;script&gt;alert(1)&lt;/script&gt;"),
     ("[claims.csv](claims.csv)", '<a href="claims.csv">claims.csv</a>'),
     ("[`S1`](report.html#s1)", '<a href="report.html#s1"><code>S1</code></a>'),
-    ("**[bold link](a.html)**", '<b><a href="a.html">bold link</a></b>'),
+    ("**[bold link](a.html)**", '<strong><a href="a.html">bold link</a></strong>'),
     ("[x](javascript:alert(1))", "[x](javascript:alert(1))"),
-    ('[a"b](x.csv)', '<a href="x.csv">a"b</a>'),
+    ("[x](JavaScript:alert(1))", "[x](JavaScript:alert(1))"),
+    ("[x](data:text/html,hi)", "[x](data:text/html,hi)"),
+    ('[a"b](x.csv)', '<a href="x.csv">a&quot;b</a>'),
     ("`**not bold**`", "<code>**not bold**</code>"),
 ])
 def test_inline_markdown(text, expected):
-    assert inline_html(text) == expected
+    assert render_inline(text) == expected
 
 
-def test_block_markdown_lists_headings_code():
-    out = markdown_html("Verdicts:\n\n* ``reproduced`` — within;\n* ``erratum`` — the print\n"
-                        "  contradicts itself;\n\n## A <b> head\n\n1. one\n2. two\n\n"
-                        "```\nx < 1\n```\nlast")
+def test_no_markup_or_script_urls_get_through():
+    out = render('<div onclick="x()">hi</div>\n\n![i](javascript:alert(1)) '
+                 '<a href="javascript:x">y</a>\n\n[ok](chapter6/report.html#findings)')
+    assert "<div" not in out and "&lt;div onclick" in out and "<img" not in out
+    assert 'href="javascript' not in out and 'src="javascript' not in out
+    assert '<a href="chapter6/report.html#findings">ok</a>' in out
+
+
+def test_block_markdown_lists_headings_code_tables():
+    out = render("Verdicts:\n\n* ``reproduced`` — within;\n* ``erratum`` — the print\n"
+                 "  contradicts itself;\n\n## A <b> head\n\n1. one\n2. two\n\n"
+                 "```\nx < 1\n```\nlast\n\n| a | b |\n|---|---|\n| `1` | 2 |")
     assert "<p>Verdicts:</p>" in out
     assert out.count("<li>") == 4 and out.count("<ul>") == 1 and out.count("<ol>") == 1
-    assert "<code>erratum</code> — the print\n contradicts itself;" in out
+    assert "<code>erratum</code> — the print\ncontradicts itself;" in out
     assert '<h2 id="a-b-head">A &lt;b&gt; head</h2>' in out
-    assert "<pre><code>x &lt; 1</code></pre>" in out and out.endswith("<p>last</p>")
+    assert "<pre><code>x &lt; 1\n</code></pre>" in out and "<p>last</p>" in out
+    assert "<table>" in out and "<td><code>1</code></td>" in out
     assert "``" not in out and "**" not in out
 
 
@@ -71,7 +89,20 @@ def test_slugs_are_unique_and_github_like():
     assert slug("`code` **b** [link](x.html)") == "code-b-link"
 
 
-# --- Report structure -------------------------------------------------------------------
+def test_heading_ids_are_unique_across_blocks_and_match_the_outline():
+    report = Report("A")            # the title takes "a" first
+    report.section("A")
+    report.text("## A\n\ntext\n\n```\n## not a heading\n```")
+    report.heading("A", 3)
+    page = page_of(report)
+    ids = re.findall(r'<h\d id="([^"]+)"', page)
+    assert ids == ["a", "a-1", "a-2", "a-3"]
+    assert ids == [anchor for _, _, anchor in report.outline()]
+    assert not anchors_resolve(page) and page.count('href="#a-') == 3
+    assert "## not a heading" in page
+
+
+# --- The report document ----------------------------------------------------------------
 
 def anchors_resolve(page):
     ids = set(re.findall(r'id="([^"]+)"', page))
@@ -88,8 +119,29 @@ def test_long_tables_fold_into_details_short_ones_do_not():
     assert len(folded) == 1
     summary, table = folded[0]
     assert "<code>one</code>" in summary and f"{LONG_TABLE + 1} rows" in summary
+    assert f": {LONG_TABLE + 1} reproduced (click to show)" in summary
     assert table.count("<tr") == LONG_TABLE + 2            # header + rows
     assert page.count("<table") == 2 and '<p class="caption">Short one</p>' in page
+
+
+def test_table_rows_wear_their_verdict_and_cells_are_escaped_or_markdown():
+    df = pd.DataFrame({"what": ["<b>x</b>", "[a](a.csv)"], "link": ["[a](a.csv)", "`c`"],
+                       "v": [1.23456789, float("nan")], "verdict": ["holds partly", "differs"]})
+    page = page_of_table(df, markdown_columns=("link",))
+    assert '<tr class="holds-partly">' in page and '<tr class="differs">' in page
+    assert "&lt;b&gt;x&lt;/b&gt;" in page and '<td class="t">[a](a.csv)</td>' in page
+    assert '<a href="a.csv">a</a>' in page and "<code>c</code>" in page
+    assert "<td>1.23457</td>" in page and "<td></td>" in page
+    md = Table(df).markdown(None)
+    assert md.splitlines()[0] == "| what | link | v | verdict |"
+    no_class = page_of_table(df, verdict_column="")
+    assert "<tr class=" not in no_class
+
+
+def page_of_table(df, **options):
+    report = Report("t")
+    report.table(df, **options)
+    return page_of(report)
 
 
 def test_captions_and_text_render_markdown_not_literal_marks():
@@ -98,29 +150,75 @@ def test_captions_and_text_render_markdown_not_literal_marks():
     report.table(pd.DataFrame({"a": [1.0]}), "Gains — `tables/gains.csv`, *made by* x")
     body = page_of(report).split("<body>")[1]
     assert "`" not in body and "**" not in body and "*made" not in body
-    assert "<code>tables/gains.csv</code>" in body and "<b>Models:</b>" in body
+    assert "<code>tables/gains.csv</code>" in body and "<strong>Models:</strong>" in body
+
+
+def tiny_png(path):
+    """A 1×1 PNG (no plotting library needed)."""
+    def chunk(kind, data):
+        return (len(data).to_bytes(4, "big") + kind + data
+                + zlib.crc32(kind + data).to_bytes(4, "big"))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", bytes([0, 0, 0, 1, 0, 0, 0, 1, 8, 0,
+                                                                   0, 0, 0]))
+                     + chunk(b"IDAT", zlib.compress(b"\x00\x00")) + chunk(b"IEND", b""))
+
+
+def test_figures_are_embedded_with_the_thesis_number_in_bold(tmp_path):
+    (tmp_path / "figures").mkdir()
+    tiny_png(tmp_path / "figures/f62.png")
+    report = Report("t")
+    report.figure("figures/f62.png", "Fig. 6.2: responses of *mB* (made by x)")
+    report.add(Figure(Path("figures/f62.png"), "Figs 5.3–5.4 <two>"))
+    report.add(Figure(Path("figures/f62.png"), "no number"))
+    page = page_of(report, tmp_path)
+    assert "<figcaption><b>Fig. 6.2</b>: responses of <em>mB</em> (made by x)</figcaption>" \
+        in page
+    assert "<b>Figs 5.3–5.4</b> &lt;two&gt;" in page and "<figcaption>no number" in page
+    assert page.count('src="data:image/png;base64,iVBOR') == 3 and 'src="figures' not in page
+    assert 'alt="Fig. 6.2: responses of *mB* (made by x)"' in page
+    assert "![no number](figures/f62.png)\n\n*no number*" in report.markdown(tmp_path)
+
+
+def test_the_page_and_the_markdown_hold_title_home_and_contents():
+    report = Report("A <title>", home="../index.html")
+    report.section("One")
+    report.heading("One, part", 3)
+    report.section("Two [linked](x.html)")
+    page = page_of(report)
+    assert "<title>A &lt;title&gt;</title>" in page and '<nav class="home"><a href=' \
+        '"../index.html">' in page
+    toc = re.search(r'<nav class="toc">.*?</nav>', page, re.S).group(0)
+    assert re.findall(r'href="#([^"]+)"', toc) == ["one", "one-part", "two-linked"]
+    assert "x.html" not in toc and toc.count("<ol>") == 2      # the subsection nests
+    md = report.markdown(Path("."))
+    assert md.startswith("# A <title>\n\n[← home](../index.html)\n\n**Contents**")
+    assert "- [One](#one)\n  - [One, part](#one-part)\n- [Two [linked](x.html)](#two-linked)" in md
+    single = Report("t")
+    single.section("only")
+    assert "<nav class=\"toc\">" not in page_of(single)      # one entry: no contents list
 
 
 def test_sections_come_from_the_scripts_markdown_cells(tmp_path):
     script = tmp_path / "chapterX.py"
     script.write_text(
         "# %% [markdown]\n# # Chapter X\n#\n# What the chapter does.\n\n"
-        "# %%\nimport pandas as pd\nfrom pipeline.present.report import Report\n"
+        "# %%\nimport pandas as pd\nfrom pipeline.present.document import Report\n"
         "report = Report('X')\nreport.text('**Set-up.** models')\n\n"
         "# %% [markdown]\n# ## §X.1 — gains\n#\n# Cell text with `code`.\n\n"
-        "# %%\nreport.table(pd.DataFrame({'a': [1]}), 'gains')\n\n"
+        "# %%\n# ## a comment in code, not a heading\n"
+        "report.table(pd.DataFrame({'a': [1]}), 'gains')\n\n"
         "# %% [markdown]\n# ## Figs X.2 — responses\n\n"
         "# %%\nreport.text('after')\n", encoding="utf-8")
     report = runpy.run_path(str(script))["report"]
     report.sections_from_script(script, preamble="What was run")
-    heads = [(b[1], b[2]) for b in report.blocks if b[0] == "h"]
+    heads = [(b.level, b.text) for b in report.blocks if isinstance(b, Heading)]
     assert heads == [(2, "What was run"), (2, "§X.1 — gains"), (2, "Figs X.2 — responses")]
-    kinds = [b[0] if b[0] != "h" else b[2] for b in report.blocks]
-    assert kinds == ["What was run", "p", "p", "§X.1 — gains", "p", "t",
-                     "Figs X.2 — responses", "p"]
+    kinds = [b.text if isinstance(b, Heading) else type(b).__name__ for b in report.blocks]
+    assert kinds == ["What was run", "Text", "Text", "§X.1 — gains", "Text", "Table",
+                     "Figs X.2 — responses", "Text"]
     page = page_of(report)
     assert "What the chapter does." in page and "<code>code</code>" in page
-    assert "<nav class='toc'>" in page and not anchors_resolve(page)
+    assert "<nav class=\"toc\">" in page and not anchors_resolve(page)
     assert 'href="#x1--gains"' in page
 
 
@@ -131,6 +229,25 @@ def test_explicit_sections_are_kept():
     blocks = list(report.blocks)
     report.sections_from_script(Path(__file__))
     assert report.blocks == blocks
+
+
+def test_artifacts_fill_the_report_they_are_given():
+    own = ThesisReport("mine")
+    art = Artifacts("title", "script.py", "rec", report=own)
+    art.add_table("gains", pd.DataFrame({"a": [1]}), "Gains", "f")
+    assert art.report is own and isinstance(own.blocks[0], Table)
+    assert type(Artifacts("title", "script.py", "rec").report) is Report
+
+
+def test_presentation_imports_nothing_that_knows_the_thesis():
+    """pipeline.present sits below replication, study, physics and sweep."""
+    upper = ("pipeline.replication", "pipeline.study", "pipeline.physics", "pipeline.sweep",
+             "pipeline.stages", "pipeline.cli")
+    for path in (ROOT / "pipeline/present").glob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+        names += [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module]
+        assert not [m for m in names if m.startswith(upper)], path.name
 
 
 # --- Side by side -------------------------------------------------------------------------
@@ -149,7 +266,7 @@ def printed_strings(entry):
 def test_side_by_side_grids_hold_the_printed_strings(chapter):
     printed, cmp = printed_and_comparison(chapter)
     groups = side_by_side(printed, cmp)
-    report = Report("t")
+    report = ThesisReport("t")
     report.grids(groups)
     page = page_of(report)
     cells = re.findall(r'<td class="([\w-]+)" title="[^"]*"><span class="p">([^<]*)</span>',
@@ -193,11 +310,11 @@ def test_readings_and_causes_are_marked_listed_and_counted():
     differs = cmp[cmp["verdict"].eq("differs") & cmp["id"].str.contains(r"\[")]
     with_reading = differs[differs["reading"].fillna("").ne("")]
     assert len(with_reading)                # the golden chapter 7 has readings to show
-    report = Report("t")
+    report = ThesisReport("t")
     report.grids(side_by_side(printed, cmp))
     page = page_of(report)
     marked = re.findall(r'<td class="differs" title="[^"]*">.*?</td>', page)
-    daggers = [c for c in marked if "<span class=mark>†</span>" in c]
+    daggers = [c for c in marked if '<span class="mark">†</span>' in c]
     assert len(daggers) == len(with_reading)
     for r in with_reading.itertuples():
         note = f"† reproduced under the reading “{html.escape(r.reading, quote=False)}”"
@@ -235,13 +352,44 @@ CLAIMS = pd.DataFrame([
 def test_claims_render_with_verdicts_and_evidence_links(tmp_path):
     (tmp_path / "tables").mkdir()
     (tmp_path / "tables/gains.csv").write_text("a\n1\n")
-    report = Report("t")
+    report = ThesisReport("t")
     report.claims(CLAIMS)
     page = report.html(tmp_path)
     assert '<tr class="holds-partly">' in page and '<tr class="does-not-hold">' in page
     assert '<a href="tables/gains.csv">tables/gains.csv</a>' in page
     assert 'href="tables/absent.csv"' not in page and "<em>missing</em>" in page
     assert "a &lt; b &amp; c" in page and "<em>J</em>" in page
+    assert "Test: J(switch) &lt; J" in page and '(Ch. 6, §6.4)</span>' in page
+    md = report.markdown(tmp_path)
+    assert "| Switching lowers *J* (Ch. 6, §6.4) | 6 of 8 | **holds partly** | " \
+        "[tables/gains.csv](tables/gains.csv) |" in md
+    assert "`tables/absent.csv` (*missing*)" in md
+
+
+def test_brief_claims_leave_the_tests_out_and_links_take_the_prefix(tmp_path):
+    (tmp_path / "chapter6/tables").mkdir(parents=True)
+    (tmp_path / "chapter6/tables/gains.csv").write_text("a\n1\n")
+    report = ThesisReport("t")
+    report.claims(CLAIMS.assign(location="Ch. 6, §6.4 (p. 90), the discussion; again"),
+                  link_prefix="chapter6/", brief=True)
+    page = page_of(report, tmp_path)
+    assert "Test:" not in page and "(Ch. 6, §6.4)</span>" in page
+    assert 'title="Ch. 6, §6.4 (p. 90), the discussion; again"' in page
+    assert '<a href="chapter6/tables/gains.csv">' in page
+    assert evidence_markdown("see tables/a.csv and ../b.html#x, not 3.5") == \
+        "see [tables/a.csv](tables/a.csv) and [../b.html#x](../b.html#x), not 3.5"
+
+
+def test_grids_in_markdown_carry_the_verdict_marks():
+    printed, cmp = printed_and_comparison("chapter6")
+    report = ThesisReport("t")
+    report.grids(side_by_side(printed, cmp), "Legend.")
+    md = report.markdown(Path("."))
+    assert "Legend.\n\nCells: `printed` / ours, then the verdict: ✓ reproduced, E erratum" in md
+    assert "### Switching matrices" in md and "**S1/mB** (printed × 1.0e+005)" in md
+    cells = re.findall(r"`[^`]+` / [^|]*", md)
+    erratum = cmp["verdict"].eq("erratum").sum()
+    assert sum(c.rstrip().endswith(VERDICT_MARKS["erratum"]) for c in cells) == erratum
 
 
 # --- The index ----------------------------------------------------------------------------
@@ -299,7 +447,7 @@ def test_chapter_report_opens_with_findings_and_links_resolve(built_reports, cha
     body = page.split("<body>")[1]
     assert "``" not in body and not re.search(r"\*\*\w", body)
     claims = pd.read_csv(folder / "claims.csv")
-    assert len(claims) and page.index("<table class='claims'>") < page.index('id="scoreboard"')
+    assert len(claims) and page.index('<table class="claims">') < page.index('id="scoreboard"')
     assert page.count("<tr class=") >= len(claims)
 
 

@@ -2,7 +2,9 @@
 
 - :mod:`~pipeline.present.artifacts` — a run's tables, figures, recording and report,
   written together
-- :mod:`~pipeline.present.report` — the Markdown/HTML report
+- :mod:`~pipeline.present.document` — the Markdown/HTML report: blocks, one page
+- :mod:`~pipeline.present.markdown` — Markdown → HTML (markdown-it-py), heading anchors
+- :mod:`~pipeline.present.text` — cell formatting
 - :mod:`~pipeline.present.record` — the rerun recording
 - :mod:`~pipeline.present.figures` — matplotlib figures
 """

@@ -16,7 +16,7 @@ from pipeline.runtime.outputs import OutputDir
 from pipeline.runtime.parallel import in_parallel
 from pipeline.runtime.progress import say
 from pipeline.present.record import Recording, exact_trace, record_grid, sampled_trace
-from pipeline.present.report import Report
+from pipeline.present.document import Report
 
 CSV_FLOAT = "%.10g"
 
@@ -43,11 +43,14 @@ class Artifacts:
         every table and figure.
     recording_id : str
         Fixed id of the rerun recording (so reruns differ as little as rerun allows).
+    report : pipeline.present.document.Report, optional
+        The report to fill (default: a new ``Report(title)``); a caller passes its own
+        subclass for blocks of its own (the chapters: ``ThesisReport``).
     """
 
-    def __init__(self, title, script, recording_id):
+    def __init__(self, title, script, recording_id, report=None):
         self.script = script
-        self.report = Report(title)
+        self.report = report if report is not None else Report(title)
         self.recording = Recording(f"thesis-replication-{recording_id}",
                                    recording_id=recording_id)
         self.tables = {}

@@ -24,7 +24,9 @@ from pipeline.errors import DataError
 from pipeline.io.model_file import load_models, require
 from pipeline.io.values import read_toml
 from pipeline.runtime.outputs import OutputDir
-from pipeline.present.report import Report, scoreboard, scoreboard_sentence, side_by_side
+from pipeline.replication.grids import side_by_side
+from pipeline.replication.report import ThesisReport
+from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence
 from pipeline.study import switching_events
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -94,7 +96,7 @@ class ChapterRun:
         self.models = load_models(self.model_file)
         self.printed = read_toml(self.printed_file)
         self.ledger = compare.Ledger(self.printed_file, self.printed)
-        self.artifacts = Artifacts(title, script, name)
+        self.artifacts = Artifacts(title, script, name, report=ThesisReport(title))
         self.report = self.artifacts.report
         self.artifacts.report.text(f"**Models:** `{self._shown(self.model_file)}`; printed "
                                    f"values: `{self._shown(self.printed_file)}`.")
@@ -157,7 +159,7 @@ class ChapterRun:
         found = claims.evaluate(self.name, self.artifacts.tables, cmp, models=self.models)
 
         # What a reader needs first goes first: findings, scoreboard, print against ours.
-        front = Report(report.title)
+        front = ThesisReport(report.title)
         front.section("Findings")
         front.text(f"What the thesis claims about its results in this chapter, each tested "
                    f"on our tables ({len(found)} claims, from `data/thesis/claims.toml`, tested "
