@@ -306,15 +306,11 @@ class Report:
         """A PNG figure, ``path`` relative to the folder the page is written to."""
         self.add(Figure(Path(path), caption))
 
-    def has_sections(self):
-        """Whether a section heading has been added."""
-        return any(isinstance(b, Heading) and b.level == 2 for b in self.blocks)
-
     def sections_from_script(self, script, preamble="Set-up"):
         """Give the blocks sections from the script's Markdown cells (see the module doc);
         blocks before the first ``## `` heading go under ``preamble``, with the text of the
         script's first cell. Does nothing if the report has sections."""
-        if not self.has_sections():
+        if not any(isinstance(b, Heading) and b.level == 2 for b in self.blocks):
             self.blocks = script_sections(self.blocks, script, preamble)
 
     def outline(self):
