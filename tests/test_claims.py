@@ -7,6 +7,8 @@ import pandas as pd
 import pytest
 
 from pipeline.replication import claims
+from pipeline.replication.claims import chapter5, chapter6, chapter7
+from pipeline.replication.claims.checks import _verdict
 from pipeline.errors import DataError
 from pipeline.control.model import Model
 from pipeline.study import Lqr, Multistage, design_loop, single_response
@@ -150,7 +152,7 @@ def ch5(ledger=None, events=None, readings=None, ess=None, lqg=None):
     ess_rows.update(ess or {})
     lqg_rows = {}
     for inp, base in (("mB", 8e5), ("deltaB", 2.8), ("mE", 5.8), ("deltaE", 4.0)):
-        lqg_rows.update({(inp, claims.LQG_SWITCH): base, (inp, "LQG K1"): 1.05 * base,
+        lqg_rows.update({(inp, chapter5.LQG_SWITCH): base, (inp, "LQG K1"): 1.05 * base,
                          (inp, "LQG K2"): 1.1 * base})
     lqg_rows.update(lqg or {})
     tables = {
@@ -158,7 +160,7 @@ def ch5(ledger=None, events=None, readings=None, ess=None, lqg=None):
                                    ["experiment", "switches", "switches_above_1e-6",
                                     "sliding_intervals", "sliding_time_s", "J"]),
         "table5_5_readings": _frame(
-            [(f"PSS+{p.split('/')[0]} / PSS+{p.split('/')[1]}", claims.I_II_READING, *v[:2],
+            [(f"PSS+{p.split('/')[0]} / PSS+{p.split('/')[1]}", chapter5.I_II_READING, *v[:2],
               v[1], v[2]) for p, v in read.items()] +
             [("PSS+mB / PSS+deltaB", "coordinated gains, fixed step 1 ms", np.nan, np.nan,
               np.nan, 0.001)],
@@ -186,12 +188,12 @@ def ch6(change=None):
     for inp in INPUTS6:
         for out in ("d_delta", "d_omega"):
             values = {s: base[inp] * f for s, f in load.items()}
-            for sc, (a, b) in claims.SCENARIO_LOADS.items():
+            for sc, (a, b) in chapter6.SCENARIO_LOADS.items():
                 values[sc] = 0.9 * min(values[a], values[b])
             for system, v in values.items():
                 v *= (change or {}).get((inp, out, system), 1.0)
                 rows.append((inp, out, system, -v, 10 * v, 10 * v, v))
-    return {claims.PERF6: _frame(rows, ["input", "output", "system", "Mp", "Ts2", "Ts5", "J"])}
+    return {chapter6.PERF6: _frame(rows, ["input", "output", "system", "Mp", "Ts2", "Ts5", "J"])}
 
 
 def ch7(prelim=None, cases=None, pairs=None):
@@ -221,7 +223,7 @@ def ch7(prelim=None, cases=None, pairs=None):
     chosen.update(pairs or {})
     pair_df = _frame([(load, k1, k2, "x") for load, (k1, k2) in chosen.items()],
                      ["load", "K1", "K2", "thesis"])
-    return {claims.PRELIM7: prelim_df, claims.CASES7: cases_df, "pair_7_4": pair_df}
+    return {chapter7.PRELIM7: prelim_df, chapter7.CASES7: cases_df, "pair_7_4": pair_df}
 
 
 def run(test, tables, comparison=None, models=None):
@@ -285,9 +287,9 @@ CASES = [
     ("lqg_beats_lqr_under_noise", ch5(), "holds"),
     ("lqg_beats_lqr_under_noise", ch5(ess={(i, "LQG"): 10.0 for i in INPUTS6}), "does not hold"),
     ("switched_lqg_J_below_both_lqg", ch5(), "holds"),
-    ("switched_lqg_J_below_both_lqg", ch5(lqg={("mE", claims.LQG_SWITCH): 7.0}), "holds partly"),
+    ("switched_lqg_J_below_both_lqg", ch5(lqg={("mE", chapter5.LQG_SWITCH): 7.0}), "holds partly"),
     ("switched_lqg_deltaB_lowest_J", ch5(), "holds"),
-    ("switched_lqg_deltaB_lowest_J", ch5(lqg={("deltaB", claims.LQG_SWITCH): 6.0}), "does not hold"),
+    ("switched_lqg_deltaB_lowest_J", ch5(lqg={("deltaB", chapter5.LQG_SWITCH): 6.0}), "does not hold"),
     # chapter 6
     ("deltaB_best_mp_ts_in_scenarios", ch6(), "holds"),
     ("deltaB_best_mp_ts_in_scenarios", ch6({("deltaB", "d_delta", "scenario1"): 20.0}),
@@ -372,7 +374,7 @@ def test_missing_table_or_column_is_not_testable():
     assert set(out.verdict) == {"not testable"}
     assert "tables/mp_ts_j_6_8-6_13.csv is missing" in out.loc[out.id == "C6.1", "ours"].iloc[0]
     broken = ch6()
-    broken[claims.PERF6] = broken[claims.PERF6].drop(columns="Ts2")
+    broken[chapter6.PERF6] = broken[chapter6.PERF6].drop(columns="Ts2")
     out = run("scenario_switching_improves_mp_ts", broken)
     assert out.verdict == "not testable" and "no column 'Ts2'" in out.ours
 
@@ -431,7 +433,7 @@ def test_multistage_stage4_against_the_earlier_stages():
                                                np.array(x0), 30.0).metrics
     rows = [("light", "multistage", out, stages[(out, 4)]["Mp"], stages[(out, 4)]["Ts2"],
              stages[(out, 4)]["Ts2"], stages[(out, 4)]["J"]) for out in ("d_delta", "d_omega")]
-    table = {claims.PRELIM7: _frame(rows, ["load", "design", "output", "Mp", "Ts2", "Ts5", "J"])}
+    table = {chapter7.PRELIM7: _frame(rows, ["load", "design", "output", "Mp", "Ts2", "Ts5", "J"])}
     out = run("multistage_stage4_best", table, models={"light": point})
     ok = 0
     for o in ("d_delta", "d_omega"):
@@ -439,8 +441,8 @@ def test_multistage_stage4_against_the_earlier_stages():
             val = (lambda m: abs(m["Mp"]) if q == "Mp" else m[q])
             ok += val(stages[(o, 4)]) <= min(val(stages[(o, i)]) for i in (1, 2, 3)) * (1 + 1e-8)
     assert f"in {ok} of 6 comparisons" in out.ours
-    assert out.verdict == claims._verdict(ok, 6)
-    table[claims.PRELIM7]["J"] *= 1.01
+    assert out.verdict == _verdict(ok, 6)
+    table[chapter7.PRELIM7]["J"] *= 1.01
     assert run("multistage_stage4_best", table, models={"light": point}).verdict == "not testable"
 
 
@@ -463,8 +465,8 @@ def test_conclusions_aggregate_the_chapters():
     assert "chapter5/comparison.csv" in out.loc["C8.1", "evidence"]
     assert "by chapter: ch. 4 10 of 10, ch. 5 12 of 12, ch. 6 24 of 24, ch. 7 6 of 6" in \
         out.loc["C8.1", "ours"]
-    everything["chapter7/" + claims.CASES7] = ch7(
-        cases={("I", "d_delta", "switch"): (0.01, 0.1, 1.0)})[claims.CASES7]
+    everything["chapter7/" + chapter7.CASES7] = ch7(
+        cases={("I", "d_delta", "switch"): (0.01, 0.1, 1.0)})[chapter7.CASES7]
     out = claims.evaluate("conclusions", everything).set_index("id")
     assert out.loc["C8.1", "verdict"] == "holds partly"
     assert "ch. 7 case I/d_delta J" in out.loc["C8.1", "ours"]
