@@ -987,7 +987,8 @@ def _html_claims(claims, prefix="", base=None, brief=False):
 
 
 def _test_html(test):
-    """A claim's test: a function of ``pipeline.replication.claims`` named as code, other text as is."""
+    """A claim's test: its name in ``pipeline.replication.claims.TESTS`` (the test modules of
+    that package) shown as code under the package's name; other text as is."""
     if re.fullmatch(r"[A-Za-z_]\w*", test):
         return f"<code>pipeline.replication.claims.{html.escape(test)}</code>"
     return inline_html(test)
