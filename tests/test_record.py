@@ -195,7 +195,7 @@ def test_pretty_names_inside_titles():
 
 
 def test_running_J_samples_draw_J_to_one_level(written):
-    from pipeline.present.record import ENERGY_LEVELS, running_energy, energy_samples, record_grid
+    from pipeline.present.traces import ENERGY_LEVELS, running_energy, energy_samples, record_grid
     _, runs, _ = written
     sw = runs[("deltaB", "d_omega")][0]       # settles within a second: J rises steeply
     fine = record_grid(sw.run.t_end, sw.run.switch_times, 1e-3)
