@@ -4,5 +4,6 @@
   written together
 - :mod:`~pipeline.present.report` — the Markdown/HTML report
 - :mod:`~pipeline.present.record` — the rerun recording
+- :mod:`~pipeline.present.traces` — the arrays a switched run's tab shows
 - :mod:`~pipeline.present.figures` — matplotlib figures
 """
