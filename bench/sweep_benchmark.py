@@ -18,7 +18,9 @@ from pathlib import Path
 
 import pipeline  # noqa: F401  (sets the thread variables too)
 from pipeline.runtime.outputs import write_atomically
-from pipeline.sweep.run import evaluate_batch, load_sweep, run_sweep, tasks, _spec
+from pipeline.sweep.run import run_sweep
+from pipeline.sweep.spec import load_sweep, tasks
+from pipeline.sweep.task import evaluate_batch, task_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,7 +29,7 @@ def warm(client, sweep):
     from pipeline.physics.plant import load_plant
     base = load_plant(sweep.plant_file, sweep.plant)
     _, point, inp, pair = tasks(sweep)[0]
-    spec = _spec(sweep, base, point, inp, pair)
+    spec = task_spec(sweep, base, point, inp, pair)
     futures = [client.submit(evaluate_batch, [spec], base, pure=False, workers=[w])
                for w in client.scheduler_info()["workers"]]
     client.gather(futures)

@@ -169,7 +169,8 @@ def _conclusions():
 
 def _sweep(args):
     from pipeline.runtime.outputs import OutputDir
-    from pipeline.sweep.run import load_sweep, run_sweep
+    from pipeline.sweep.run import run_sweep
+    from pipeline.sweep.spec import load_sweep
     from pipeline.sweep.report import write_sweep
     sweep = load_sweep(args.file)
     out = OutputDir(Path(args.out) if args.out else ROOT / "reports" / "sweeps" / sweep.name)

@@ -8,7 +8,8 @@ import pytest
 
 from pipeline.replication.chapter import ROOT
 from pipeline.errors import DataError
-from pipeline.sweep.run import load_sweep, run_sweep
+from pipeline.sweep.run import run_sweep
+from pipeline.sweep.spec import load_sweep
 
 SWEEP = """
 schema = 1
@@ -121,7 +122,7 @@ def test_random_points_are_seeded_and_the_same_on_every_run(sweep_file):
                                           "[grid]\nVt = [1.0]\n[sample]\nn = 3\nseed = 7\n"
                                           "ranges = { P = [0.3, 1.0], xBV = [0.2, 0.5] }")
     sweep_file.write_text(text.replace("[faults]\nclearing = [0.05]\nhorizon = 2.0\n", ""))
-    from pipeline.sweep.run import points
+    from pipeline.sweep.spec import points
     sweep = load_sweep(sweep_file)
     first, again = points(sweep), points(load_sweep(sweep_file))
     assert first == again and len(first) == 3

@@ -39,7 +39,7 @@ def write_sweep(sweep, table, stats, out, script="python -m pipeline sweep"):
     art.add_table("errors", table[table.error != ""][["task", *params, "input", "pair",
                                                      "error"]],
                   "Points where the physics or a design failed (the sweep went on)",
-                  "pipeline.sweep.run.evaluate", verdict_column="")
+                  "pipeline.sweep.task.evaluate", verdict_column="")
     art.report.heading("Definitions")
     art.report.text(
         f"- **{HELPS}** — the switched loop's J = ∫₀^T y² dt (linear model, exact) over the "
