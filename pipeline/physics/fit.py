@@ -493,7 +493,20 @@ def starting_points(target, base, free, point, assignment, which=None, spread=N_
     v = _start_values(base, point)
     plant = plant_with(base, v, constants)
     cE, cB = eq_row_coefficients(plant)
-    p = _pairs(target, assignment)
+    seed = _converter_seed(target, free, v, cE, cB, _pairs(target, assignment), constants)
+    _rotor_seed(seed, base, v, target, constants, point)
+    extra = _spread(seed, _internal(free, mode), spread)
+    if mode[0] != "state":
+        return [seed] + extra
+    if which is not None and set(which) <= {0}:
+        return [seed, None, None] + [None] * len(extra)
+    return [seed, *_state_starts(seed, base, v, plant, constants, point, mode)] + extra
+
+
+def _converter_seed(target, free, v, cE, cB, p, constants):
+    """Start 0's values before the rotor angle: ``v`` with the free converter settings
+    solved from row 2 of the print (``p``: its entries, ``cE, cB``: base's coefficients),
+    and ``KA`` from the PSS column."""
     seed = dict(v)
     for conv, c in (("E", cE), ("B", cB)):
         m_name, d_name = f"m{conv}", f"delta{conv}"
@@ -507,7 +520,12 @@ def starting_points(target, base, free, point, assignment, which=None, spread=N_
             seed[d_name] = math.atan2(a, b / v[m_name])
     if "KA" in free and "PSS" in target.inputs:
         seed["KA"] = float(target.B[3, list(target.inputs).index("PSS")]) * constants["TA"]
-    # rotor angle from A[2][0] (also the first guess of the solver in "solve" mode)
+    return seed
+
+
+def _rotor_seed(seed, base, v, target, constants, point):
+    """Add to ``seed`` the rotor angle read off ``A[2][0]`` (also the solver's first guess
+    in "solve" mode) and the ``E'q`` giving ``Vt`` (or 1) there."""
     h = v["Vdc"] / 2.0
     cB = eq_row_coefficients(plant_with(base, seed, constants))[1]
     sd = -h * float(target.A[2, 0]) / (cB * v["Vb"]) if cB else 0.5
@@ -515,25 +533,22 @@ def starting_points(target, base, free, point, assignment, which=None, spread=N_
     seed["delta"] = delta
     seed["Eq"] = _eq_for_vt(plant_with(base, seed, constants), delta,
                             point.get("Vt") or 1.0)
-    starts = [seed]
-    extra = _spread(seed, _internal(free, mode), spread)
-    if mode[0] != "state":
-        return starts + extra
-    if which is not None and set(which) <= {0}:
-        return [seed, None, None] + [None] * len(extra)
-    if mode[0] == "state":
-        alt = dict(seed, delta=math.pi - delta)
-        alt["Eq"] = _eq_for_vt(plant_with(base, alt, constants), alt["delta"],
-                               point.get("Vt") or 1.0)
-        literal = dict(v)
-        try:
-            op = physics.operating_point(plant, point.get("P", 0.8),
-                                         **{mode[1]: point.get(mode[1], 1.0)})
-            literal["delta"], literal["Eq"] = float(op.x[0]), float(op.x[2])
-        except physics.PhysicsError:
-            literal["delta"], literal["Eq"] = seed["delta"], seed["Eq"]
-        starts += [alt, literal]
-    return starts + extra
+
+
+def _state_starts(seed, base, v, plant, constants, point, mode):
+    """Starts 1 and 2 (operating point fitted as delta, E'q): the other rotor-angle branch,
+    and the literal data's own operating point (the seed's where it has none)."""
+    alt = dict(seed, delta=math.pi - seed["delta"])
+    alt["Eq"] = _eq_for_vt(plant_with(base, alt, constants), alt["delta"],
+                           point.get("Vt") or 1.0)
+    literal = dict(v)
+    try:
+        op = physics.operating_point(plant, point.get("P", 0.8),
+                                     **{mode[1]: point.get(mode[1], 1.0)})
+        literal["delta"], literal["Eq"] = float(op.x[0]), float(op.x[2])
+    except physics.PhysicsError:
+        literal["delta"], literal["Eq"] = seed["delta"], seed["Eq"]
+    return [alt, literal]
 
 
 def _spread(seed, names, n):
@@ -721,76 +736,124 @@ def fit_joint(targets, base, shared, local, *, points=None, assignments=None, st
     assignments = list(assignments) if assignments is not None else \
         [labelled_assignment(t) for t in targets]
     free = shared + local
-    modes = [_op_mode(free, p) for p in points]
-    constants = [read_constants(t) for t in targets]
-    names_local = [[n for n in _internal(free, mode) if n not in shared] for mode in modes]
-    names = list(shared) + [n for nl in names_local for n in nl]
-    index = []                                   # per target: (name, position) pairs
+    problem = _JointProblem(targets, base, shared, free, points, assignments)
+    per_target = [starting_points(t, base, free, p, a, which=starts, spread=spread)
+                  for t, p, a in zip(targets, points, assignments)]
+    cost, s, sol, guesses = _best_start(problem, per_target, starts, bounds, tol, max_nfev)
+    problem.guesses = guesses
+    results = _joint_results(problem, free, sol.x, s, bool(sol.success))
+    err = np.concatenate([r.table.loc[r.table["kind"] == "fitted", "rel_err"].abs()
+                          .to_numpy() for r in results])
+    return JointFit(tuple(results), shared, local, cost, float(err.max()),
+                    float(np.median(err)))
+
+
+class _JointProblem:
+    """The least-squares problem of :func:`fit_joint`.
+
+    The vector ``x`` holds the shared parameters, then each target's own, each as
+    :func:`_to_x` maps it; ``index[k]`` gives target ``k``'s ``(name, position)`` pairs.
+    ``guesses[k]`` is the operating-point solver's warm start for target ``k`` ("solve"
+    mode), updated by every evaluation of :meth:`residuals`.
+    """
+
+    def __init__(self, targets, base, shared, free, points, assignments):
+        self.targets, self.base, self.points, self.assignments = \
+            targets, base, points, assignments
+        self.modes = [_op_mode(free, p) for p in points]
+        self.constants = [read_constants(t) for t in targets]
+        names_local = [[n for n in _internal(free, mode) if n not in shared]
+                       for mode in self.modes]
+        self.names = list(shared) + [n for nl in names_local for n in nl]
+        self.n_shared = len(shared)
+        self.index = _positions(shared, names_local)
+        self.fixed = [_start_values(base, p) for p in points]
+        self.size = [t.A.size + t.B.size for t in targets]
+        self.guesses = [None] * len(targets)
+
+    def unpack(self, x):
+        """Each target's parameter values at ``x``."""
+        return [dict(self.fixed[k], **{n: _from_x(n, x[i]) for n, i in self.index[k]})
+                for k in range(len(self.targets))]
+
+    def evaluate(self, k, values):
+        """:func:`_evaluate` for target ``k``, from its current warm start."""
+        return _evaluate(self.targets[k], self.base, values, self.points[k], self.modes[k],
+                         self.constants[k], self.assignments[k], self.guesses[k])
+
+    def residuals(self, x):
+        """Every target's residuals at ``x``, stacked (:data:`_FAILED` for a target
+        without an operating point)."""
+        out = []
+        for k, values in enumerate(self.unpack(x)):
+            ev = self.evaluate(k, values)
+            if ev is None:
+                out.append(np.full(self.size[k], _FAILED))
+                continue
+            if self.modes[k][0] == "solve":             # warm start of the next solve
+                self.guesses[k] = (float(ev[1].x[0]), float(ev[1].x[2]))
+            out.append(residuals(self.targets[k], ev[2], ev[3]))
+        return np.concatenate(out)
+
+    def start(self, per_target, s, lo, hi):
+        """``x`` at start ``s`` (the shared values from target 0's start), inside the
+        bounds; the warm starts reset to that start's rotor angle and ``E'q``."""
+        self.guesses = [(per_target[k][s]["delta"], per_target[k][s]["Eq"])
+                        if self.modes[k][0] == "solve" else None
+                        for k in range(len(self.targets))]
+        x0 = np.empty(len(self.names))
+        for k in range(len(self.targets)):
+            for n, i in self.index[k]:
+                if k == 0 or i >= self.n_shared:
+                    x0[i] = _to_x(n, per_target[k][s][n])
+        return np.clip(x0, lo + 1e-12, hi - 1e-12)
+
+
+def _positions(shared, names_local):
+    """Per target, its ``(name, position in x)`` pairs: the shared names, then its own."""
+    index = []
     pos = len(shared)
     for nl in names_local:
         index.append([(n, i) for i, n in enumerate(shared)] +
                      [(n, pos + i) for i, n in enumerate(nl)])
         pos += len(nl)
-    fixed = [_start_values(base, p) for p in points]
-    size = [t.A.size + t.B.size for t in targets]
-    guesses = [None] * len(targets)
+    return index
 
-    def unpack(x):
-        return [dict(fixed[k], **{n: _from_x(n, x[i]) for n, i in index[k]})
-                for k in range(len(targets))]
 
-    def fun(x):
-        out = []
-        for k, values in enumerate(unpack(x)):
-            ev = _evaluate(targets[k], base, values, points[k], modes[k], constants[k],
-                           assignments[k], guesses[k])
-            if ev is None:
-                out.append(np.full(size[k], _FAILED))
-                continue
-            if modes[k][0] == "solve":             # warm start of the next solve
-                guesses[k] = (float(ev[1].x[0]), float(ev[1].x[2]))
-            out.append(residuals(targets[k], ev[2], ev[3]))
-        return np.concatenate(out)
-
-    per_target = [starting_points(t, base, free, p, a, which=starts, spread=spread)
-                  for t, p, a in zip(targets, points, assignments)]
+def _best_start(problem, per_target, starts, bounds, tol, max_nfev):
+    """Solve from each chosen start; ``(cost, start, solution, warm starts)`` of the
+    cheapest (the first of equal ones)."""
     n_starts = min(len(s) for s in per_target)
     chosen = list(range(n_starts)) if starts is None else [s for s in starts if s < n_starts]
-    lo, hi = _x_bounds(names, bounds)
+    lo, hi = _x_bounds(problem.names, bounds)
     best = None
     for s in chosen:
-        guesses = [(per_target[k][s]["delta"], per_target[k][s]["Eq"])
-                   if modes[k][0] == "solve" else None for k in range(len(targets))]
-        x0 = np.empty(len(names))
-        for k in range(len(targets)):
-            for n, i in index[k]:
-                if k == 0 or i >= len(shared):
-                    x0[i] = _to_x(n, per_target[k][s][n])
-        x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
-        f0 = fun(x0)
+        x0 = problem.start(per_target, s, lo, hi)
+        f0 = problem.residuals(x0)
         if not np.all(np.isfinite(f0)) or np.any(f0 == _FAILED):
             continue                      # no operating point here: not a usable start
-        sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale=1.0,
-                            ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
+        sol = least_squares(problem.residuals, x0, bounds=(lo, hi), method="trf",
+                            x_scale=1.0, ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
         cost = float(sol.fun @ sol.fun)
         if best is None or cost < best[0] - 1e-15:
-            best = (cost, s, sol, list(guesses))
+            best = (cost, s, sol, list(problem.guesses))
     if best is None:
         raise FitError("no starting point has an operating point")
-    cost, s, sol, guesses = best
+    return best
+
+
+def _joint_results(problem, free, x, start, ok):
+    """One :class:`FitResult` per target at the solution ``x``."""
     results = []
-    for k, values in enumerate(unpack(sol.x)):
-        ev = _evaluate(targets[k], base, values, points[k], modes[k], constants[k],
-                       assignments[k], guesses[k])
+    for k, values in enumerate(problem.unpack(x)):
+        target = problem.targets[k]
+        ev = problem.evaluate(k, values)
         if ev is None:
-            raise FitError(f"{targets[k].name}: the fitted plant has no operating point")
+            raise FitError(f"{target.name}: the fitted plant has no operating point")
         plant, op, A, B = ev
-        results.append(_result(targets[k], targets[k].name, free, values, plant, op, A, B,
-                               assignments[k], constants[k], s, bool(sol.success)))
-    err = np.concatenate([r.table.loc[r.table["kind"] == "fitted", "rel_err"].abs()
-                          .to_numpy() for r in results])
-    return JointFit(tuple(results), shared, local, cost, float(err.max()),
-                    float(np.median(err)))
+        results.append(_result(target, target.name, free, values, plant, op, A, B,
+                               problem.assignments[k], problem.constants[k], start, ok))
+    return results
 
 
 def fit(target, base, free, *, point=None, assignment=None, starts=None, max_nfev=None,
@@ -911,20 +974,37 @@ def search_assignments(target, base, free, *, point=None, refine=3, screen_free=
         cands = [cands[0]] + [a for a in candidates if a != cands[0]]
     if screen_free is None:
         screen_free = [n for n in free if n in ("P", "Vt", "Q") + _UPFC[:4]]
-    screen_free = tuple(screen_free)
-    if workers > 1:
-        from pipeline.runtime.parallel import in_parallel
-        chunks = [cands[i::workers] for i in range(workers)]
-        parts = in_parallel(_screen, [(target, base, screen_free, point, c, screen_nfev,
-                                       bounds) for c in chunks])
-        screened = [None] * len(cands)
-        for i, part in enumerate(parts):
-            for k, v in enumerate(part):
-                screened[i + k * workers] = v
-    else:
-        screened = _screen(target, base, screen_free, point, cands, screen_nfev, bounds)
+    screened = _screen_all(target, base, tuple(screen_free), point, cands, screen_nfev,
+                           bounds, workers)
     order = sorted(range(len(cands)), key=lambda i: (screened[i][0], i))
-    todo = sorted(set(order[:refine]) | {0})
+    refined = _refine(target, base, free, point, cands, sorted(set(order[:refine]) | {0}),
+                      bounds)
+    ranking = _ranking(target, cands, screened, refined)
+    best = min(refined.values(), key=lambda r: r.rms_rel)
+    labelled = refined[0]
+    gain = labelled.rms_rel / best.rms_rel if best.rms_rel > 0 else math.inf
+    return Search(ranking, best, labelled, gain)
+
+
+def _screen_all(target, base, free, point, cands, max_nfev, bounds, workers):
+    """:func:`_screen` of every candidate, in ``workers`` processes (candidate ``i`` in
+    chunk ``i % workers``), in the candidates' order."""
+    if workers <= 1:
+        return _screen(target, base, free, point, cands, max_nfev, bounds)
+    from pipeline.runtime.parallel import in_parallel
+    chunks = [cands[i::workers] for i in range(workers)]
+    parts = in_parallel(_screen, [(target, base, free, point, c, max_nfev, bounds)
+                                  for c in chunks])
+    screened = [None] * len(cands)
+    for i, part in enumerate(parts):
+        for k, v in enumerate(part):
+            screened[i + k * workers] = v
+    return screened
+
+
+def _refine(target, base, free, point, cands, todo, bounds):
+    """Full fits of the candidates ``todo`` (indices): ``{index: FitResult}``, without
+    those that cannot be fitted."""
     refined = {}
     for i in todo:
         try:
@@ -932,6 +1012,12 @@ def search_assignments(target, base, free, *, point=None, refine=3, screen_free=
                              bounds=bounds)
         except FitError:
             pass
+    return refined
+
+
+def _ranking(target, cands, screened, refined):
+    """The ranking table of :class:`Search`: refined fits first (best first), then by
+    screening error."""
     labels = list(target.inputs)
     rows = []
     for i, a in enumerate(cands):
@@ -943,9 +1029,5 @@ def search_assignments(target, base, free, *, point=None, refine=3, screen_free=
                      "refined_median": r.median_rel if r else math.nan})
     ranking = pd.DataFrame(rows)
     ranking["_key"] = ranking["refined_rms"].fillna(np.inf)
-    ranking = ranking.sort_values(["_key", "screen_rms"], kind="stable") \
+    return ranking.sort_values(["_key", "screen_rms"], kind="stable") \
         .drop(columns="_key").reset_index(drop=True)
-    best = min(refined.values(), key=lambda r: r.rms_rel)
-    labelled = refined[0]
-    gain = labelled.rms_rel / best.rms_rel if best.rms_rel > 0 else math.inf
-    return Search(ranking, best, labelled, gain)
