@@ -139,12 +139,25 @@ def andes_smib_modes(plant, op, *, fast_time_constant: float = 1e-6,
 
     if plant.upfc is not None:
         raise ValueError("ANDES has no Wang-type UPFC model: give a plant without a UPFC")
-    m, e, n = plant.machine, plant.exciter, plant.network
-    xe = n.xtE + n.xB + n.xBV
     # No log file, errors only on screen. log_path given, else ANDES makes an (unused)
     # temp folder for the log on every call.
     andes.config_logger(stream_level=logging.ERROR, file=False,
                         log_path=tempfile.gettempdir())
+    ss = _smib_case(andes, plant, op, fast_time_constant, f)
+    _solve(ss)
+    mu = np.asarray(ss.EIG.mu, dtype=complex)
+    share = _our_share(ss)
+    kept, dropped = _split_modes(share)
+    ks = np.lexsort((mu[kept].imag, -mu[kept].real))
+    return AndesModes(kept=mu[kept][ks], dropped=sort_eigenvalues(mu[dropped]),
+                      share=share[kept][ks], x_name=tuple(ss.EIG.x_name), mu=mu,
+                      pfactors=np.asarray(ss.EIG.pfactors))
+
+
+def _smib_case(andes, plant, op, fast_time_constant, f):
+    """The ANDES system of :func:`andes_smib_modes`'s case, set up (not yet solved)."""
+    m, e, n = plant.machine, plant.exciter, plant.network
+    xe = n.xtE + n.xB + n.xBV
     # default_config: ignore any ~/.andes/andes.rc; no_output: write no result files.
     ss = andes.System(pycode_path=_pycode_path(andes), no_output=True, default_config=True)
     ss.add("Bus", dict(idx=1, name="gen", Vn=110.0))
@@ -161,22 +174,31 @@ def andes_smib_modes(plant, op, *, fast_time_constant: float = 1e-6,
     ss.add("SEXS", dict(idx="E1", syn="G1", TATB=1.0, TB=1.0, K=e.KA, TE=e.TA,
                         EMIN=-99.0, EMAX=99.0))
     ss.setup()
+    return ss
+
+
+def _solve(ss):
+    """Power flow, then the dynamic initialization and ANDES's eigenvalue analysis."""
     if not ss.PFlow.run():
         raise RuntimeError("ANDES power flow did not converge")
     ss.TDS.init()
     ss.EIG.run()
 
-    mu = np.asarray(ss.EIG.mu, dtype=complex)
+
+def _our_share(ss):
+    """For each ANDES mode, the share of its participation (sum of |p|) in our states
+    (:data:`OUR_STATES`)."""
     pf = np.abs(np.asarray(ss.EIG.pfactors))      # row = mode, column = state
     names = tuple(str(n).split(" ")[0] for n in ss.EIG.x_name)
     ours = [names.index(s) for s in OUR_STATES]
-    share = pf[:, ours].sum(axis=1) / pf.sum(axis=1)
+    return pf[:, ours].sum(axis=1) / pf.sum(axis=1)
+
+
+def _split_modes(share):
+    """Indices of the 4 modes most in our states, and of the others."""
     order = np.argsort(-share)
     kept, dropped = order[:4], order[4:]
     # A clean split: each kept mode mostly ours, each dropped one mostly not.
     if share[kept].min() < 0.5 or (len(dropped) and share[dropped].max() > 0.5):
         raise RuntimeError(f"cannot identify the 4 modes: shares {np.round(share, 3)}")
-    ks = np.lexsort((mu[kept].imag, -mu[kept].real))
-    return AndesModes(kept=mu[kept][ks], dropped=sort_eigenvalues(mu[dropped]),
-                      share=share[kept][ks], x_name=tuple(ss.EIG.x_name), mu=mu,
-                      pfactors=np.asarray(ss.EIG.pfactors))
+    return kept, dropped
