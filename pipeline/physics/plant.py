@@ -281,40 +281,8 @@ def idle_upfc(plant, P=None, Vt=None, Q=None):
         P, Vt, Q = (plant.nominal.get(k) for k in ("P", "Vt", "Q"))
     if (Vt is None) == (Q is None) or P is None:
         raise PhysicsError("give P and exactly one of Vt and Q")
-    N_inv = network_inverse(plant)
-    mB, half = plant.upfc.mB, plant.upfc.Vdc / 2.0
-
-    def state(v):
-        delta, Eq, mE, dE, dB = v
-        u = np.array([mE, dE, mB, dB])
-        z = N_inv @ _sources(plant, delta, Eq, u)
-        return u, z
-
-    def residual(v):
-        u, z = state(v)
-        i_t, v_t = _terminal(plant, z, v[1])
-        Pe = v_t @ i_t
-        target = math.hypot(*v_t) - Vt if Vt is not None else (v_t[1] * i_t[0] - v_t[0] * i_t[1]) - Q
-        i_B = z[4:6]
-        v_B = mB * half * np.array([math.cos(v[4]), math.sin(v[4])])
-        return [Pe - P, target, z[2], z[3], v_B @ i_B]
-
     where = plant.source or plant.name or "plant"
-    best = None
-    for d0 in (0.4, 0.8, 1.2):
-        for dB0 in (-1.5, -0.5, 0.5, 1.5):
-            sol, _, ok, _ = fsolve(residual, [d0, 1.0, 0.9, d0, dB0], full_output=True,
-                                   xtol=1e-13)
-            if ok == 1 and max(map(abs, residual(sol))) < 1e-9 and 0 < sol[0] < math.pi \
-                    and sol[2] > 0:
-                # lagging the line current: v_B = −j·k·i_B with k > 0
-                u, z = state(sol)
-                i_B = z[4:6]
-                v_B = mB * half * np.array([math.cos(sol[4]), math.sin(sol[4])])
-                if (_J @ i_B) @ v_B < 0 and (best is None or sol[0] < best[0]):
-                    best = sol
-        if best is not None:          # starts go up in δ: the first found is the stable one
-            break
+    best = _idle_search(_IdleEquations(plant, P, Vt, Q))
     if best is None:
         raise PhysicsError(f"{where}: no idle UPFC settings for P = {P:g}")
     delta, Eq, mE, dE, dB = best
@@ -322,6 +290,56 @@ def idle_upfc(plant, P=None, Vt=None, Q=None):
     dB = math.atan2(math.sin(dB), math.cos(dB))
     idle = replace(plant, upfc=replace(plant.upfc, mE=mE, deltaE=dE, deltaB=dB))
     return idle, operating_point(idle, P, Vt, Q, guess=(delta, Eq))
+
+
+class _IdleEquations:
+    """The equations of :func:`idle_upfc` in ``v = (δ, E'q, mE, δE, δB)``: the operating
+    point (P, and Vt or Q), no shunt current, no real power through the series voltage."""
+
+    def __init__(self, plant, P, Vt, Q):
+        self.plant, self.P, self.Vt, self.Q = plant, P, Vt, Q
+        self.N_inv = network_inverse(plant)
+        self.mB, self.half = plant.upfc.mB, plant.upfc.Vdc / 2.0
+
+    def state(self, v):
+        delta, Eq, mE, dE, dB = v
+        u = np.array([mE, dE, self.mB, dB])
+        z = self.N_inv @ _sources(self.plant, delta, Eq, u)
+        return u, z
+
+    def series_voltage(self, dB):
+        return self.mB * self.half * np.array([math.cos(dB), math.sin(dB)])
+
+    def residual(self, v):
+        u, z = self.state(v)
+        i_t, v_t = _terminal(self.plant, z, v[1])
+        Pe = v_t @ i_t
+        target = math.hypot(*v_t) - self.Vt if self.Vt is not None \
+            else (v_t[1] * i_t[0] - v_t[0] * i_t[1]) - self.Q
+        i_B = z[4:6]
+        return [Pe - self.P, target, z[2], z[3], self.series_voltage(v[4]) @ i_B]
+
+    def lagging(self, v):
+        """The series voltage lags the line current: ``v_B = −j·k·i_B`` with k > 0."""
+        u, z = self.state(v)
+        return (_J @ z[4:6]) @ self.series_voltage(v[4]) < 0
+
+
+def _idle_search(equations):
+    """The solution of ``equations`` with the smallest δ among the starts of the first δ
+    that gives one (None if none does)."""
+    best = None
+    for d0 in (0.4, 0.8, 1.2):
+        for dB0 in (-1.5, -0.5, 0.5, 1.5):
+            sol, _, ok, _ = fsolve(equations.residual, [d0, 1.0, 0.9, d0, dB0],
+                                   full_output=True, xtol=1e-13)
+            if ok == 1 and max(map(abs, equations.residual(sol))) < 1e-9 \
+                    and 0 < sol[0] < math.pi and sol[2] > 0:
+                if equations.lagging(sol) and (best is None or sol[0] < best[0]):
+                    best = sol
+        if best is not None:          # starts go up in δ: the first found is the stable one
+            break
+    return best
 
 
 # -- linearization -----------------------------------------------------------------------
