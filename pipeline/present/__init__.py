@@ -6,5 +6,6 @@
 - :mod:`~pipeline.present.markdown` — Markdown → HTML (markdown-it-py), heading anchors
 - :mod:`~pipeline.present.text` — cell formatting
 - :mod:`~pipeline.present.record` — the rerun recording
+- :mod:`~pipeline.present.traces` — the arrays a switched run's tab shows
 - :mod:`~pipeline.present.figures` — matplotlib figures
 """
