@@ -59,8 +59,8 @@ def _cells(rec, prefix="", base=None):
 
 
 def _test_html(test):
-    """A claim's test: a function of ``pipeline.replication.claims`` named as code, other
-    text as Markdown."""
+    """A claim's test: its name in ``pipeline.replication.claims.TESTS`` (the test modules of
+    that package) shown as code under the package's name; other text as Markdown."""
     if re.fullmatch(r"[A-Za-z_]\w*", test):
         return Markup("<code>pipeline.replication.claims.{}</code>").format(test)
     return Markup(render_inline(test))
