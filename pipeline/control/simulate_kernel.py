@@ -671,14 +671,7 @@ def _exit_on_dense(A1, A2, S, t_old, h, y_old, F, which, s):
 @_jit
 def _exit_root(A1, A2, S, t_old, t, y_old, F, which, f_old, f_new):
     """scipy's solve_event_equation: brentq (xtol = rtol = 4 eps) on the dense output."""
-    h = t - t_old
-    st = _brent_start(t_old, t, f_old, f_new)
-    for _ in range(100):
-        done, s = _brent_next(st, 4 * EPS, 4 * EPS)
-        if done:
-            return s
-        st[4] = _exit_on_dense(A1, A2, S, t_old, h, y_old, F, which, s)
-    return st[1]
+    return _exit_root_in(A1, A2, S, t_old, t - t_old, y_old, F, which, t_old, t, f_old, f_new)
 
 
 @_jit
