@@ -5,10 +5,13 @@ The public API is the study layer (:mod:`pipeline.study`)::
 
     from pipeline import Model, Loop, Lqr, Pair, AlgorithmII, Experiment, Study, run_study
 
-Below it: ``model`` (model files), ``design`` (LQR, weighting rules, multistage LQR,
-``place``, Kalman gain), ``switching`` (Algorithm II's S, Algorithm I's F1/F2),
-``simulate`` (exact switched simulator), ``stochastic``, ``metrics``; the replication's
-bookkeeping is ``compare``, ``chapter``, ``artifacts``, ``report``, ``record``, ``summary``.
+The package is in folders by what they know (top to bottom; a layer imports only those
+below it, checked by ``tests/test_layout.py``): ``cli``/``stages`` (the commands),
+:mod:`~pipeline.replication` (everything that knows the thesis), :mod:`~pipeline.sweep`,
+:mod:`~pipeline.study` and :mod:`~pipeline.physics`, :mod:`~pipeline.present` (pages,
+figures, recordings), :mod:`~pipeline.io` (input files), :mod:`~pipeline.control` (designs,
+switching laws, the exact simulator), :mod:`~pipeline.runtime` (workers, progress, staged
+writes), :mod:`~pipeline.errors`.
 """
 import os
 

@@ -6,6 +6,7 @@
 - :mod:`~pipeline.replication.implied` — gains implied by printed switching matrices
 - :mod:`~pipeline.replication.chapter` — a chapter's inputs, run and finish
 - :mod:`~pipeline.replication.summary` — the whole-thesis tables
+- :mod:`~pipeline.replication.physics_fits` — the physics fitted to the printed UPFC models
 - :mod:`~pipeline.replication.report` — ``ThesisReport``: a report with grids and claims
 - :mod:`~pipeline.replication.grids` — printed items in their printed shape, beside ours
 - :mod:`~pipeline.replication.scoreboard` — printed numbers by verdict, in a table and a sentence
