@@ -34,3 +34,14 @@ def test_the_library_uses_absolute_imports_and_the_chapters_only_the_public_laye
     plumbing = [(p.name, m) for p in (ROOT / "chapters").glob("*.py") for _, m in _imports(p)
                 if m.startswith(("pipeline.stages", "pipeline.cli"))]
     assert plumbing == []
+
+
+def test_importing_the_study_api_loads_no_heavy_dependency():
+    """`from pipeline import run_study` stays cheap: python-control, matplotlib, numba,
+    pandas and rerun are imported where first needed, not at import."""
+    code = ("import sys; from pipeline import run_study, Study, Lqr; "
+            "print(' '.join(m for m in ('control', 'matplotlib', 'numba', 'pandas', 'rerun', "
+            "'scipy.integrate', 'scipy.optimize') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, check=True)
+    assert proc.stdout.strip() == ""

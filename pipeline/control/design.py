@@ -7,7 +7,6 @@ slycot happens to be installed.
 from __future__ import annotations
 
 import numpy as np
-import control
 
 from pipeline.errors import DesignError
 
@@ -77,6 +76,7 @@ def lqr_gain(A, B, Q, R):
     A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
     _check_stabilizable(A, B)
     try:
+        import control      # python-control: at first use (it imports scipy.signal, matplotlib)
         K, P, E = control.lqr(A, B, Q, R, method=RICCATI_METHOD)
     except Exception as exc:  # python-control raises several types here
         raise DesignError(f"LQR design failed: {exc}") from None
@@ -148,6 +148,7 @@ def r_for_pair_real_part(A, B, Q, real_part, log10_range=(-3.0, 4.0), samples=14
 def place_gain(A, B, poles):
     """Gain K with ``eig(A − BK) = poles`` (``control.place``, scipy's ``place_poles``)."""
     try:
+        import control
         return np.asarray(control.place(A, B, poles))
     except Exception as exc:
         raise DesignError(f"pole placement failed: {exc}") from None

@@ -38,16 +38,35 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.linalg import expm
-from scipy.optimize import brentq
 
-from pipeline.control import simulate_kernel as kernel
+from pipeline.control import tolerances as codes
+from pipeline.control.tolerances import (BLOCK, DEAD_BAND, DIP_LEVEL, DIRECTION_TOL, LIVE,
+                                         MAX_EIGVEC_COND, MAX_SLIDE_STEPS, MAX_STEP,
+                                         MIN_PIECE, MODAL_FLOOR, ON_SURFACE, PUSH_TOL,
+                                         REFINE_POINTS, REFINE_XTOL, SETTLE_WINDOW,
+                                         SLIDING_ATOL, STEP_FRACTION, TINY)
 from pipeline.errors import SimulationError
-from pipeline.control.simulate_kernel import (BLOCK, DEAD_BAND, DIP_LEVEL, DIRECTION_TOL, LIVE, MAX_EIGVEC_COND,
-                              MAX_STEP, MIN_PIECE, MODAL_FLOOR, ON_SURFACE, PUSH_TOL,
-                              REFINE_POINTS, REFINE_XTOL, SETTLE_WINDOW, SLIDING_ATOL,
-                              STEP_FRACTION, TINY, filippov_weight)
+
+
+class _Kernels:
+    """:mod:`pipeline.control.simulate_kernel`, imported at first use: numba and the cached
+    kernels cost most of a second, which a script that only designs loops never pays."""
+
+    def __getattr__(self, name):
+        from pipeline.control import simulate_kernel
+        value = getattr(simulate_kernel, name)
+        setattr(self, name, value)
+        return value
+
+
+kernel = _Kernels()
+
+
+def filippov_weight(d1, d2):
+    """Filippov's γ in [0, 1] from ``dᵢ = xᵀS Aᵢ x``, for scalars or arrays (the compiled
+    ufunc :func:`pipeline.control.simulate_kernel.filippov_weight`)."""
+    return kernel.filippov_weight(d1, d2)
 
 __all__ = ["MODE1", "MODE2", "SLIDING", "ENGINES", "Run", "ModePiece", "SlidingPiece",
            "RayPiece", "FixedDirection", "FixedStepRun", "Dop853Dense", "simulate_switched",
@@ -418,6 +437,7 @@ class _Scanner:
         if lo == 0.0 and not f(0.0) > 0.0:
             f0 = f
             f = lambda s: 1e-300 if s == 0.0 else f0(s)
+        from scipy.optimize import brentq   # the Python reference only: imported there
         try:
             return brentq(f, lo, hit, xtol=REFINE_XTOL * max(1.0, t_a),
                           rtol=4 * np.finfo(float).eps, maxiter=200)
@@ -734,15 +754,15 @@ def sliding_motion(A1, A2, S, Q, x0, t0, t_end, rtol=1e-11, engine="compiled"):
         status, t1, z1, T, Y, F = kernel.slide(A1, A2, S, Q, z, t, t_end, rtol, SLIDING_ATOL,
                                                 MAX_STEP, check_from, SETTLE_WINDOW, SETTLE_TOL,
                                                 entry_g, entry_xx)
-        if status in (kernel.STEP_TOO_SMALL, kernel.TOO_MANY_STEPS):
-            why = ("step size too small" if status == kernel.STEP_TOO_SMALL else
-                   f"more than {kernel.MAX_SLIDE_STEPS} steps")
+        if status in (codes.STEP_TOO_SMALL, codes.TOO_MANY_STEPS):
+            why = ("step size too small" if status == codes.STEP_TOO_SMALL else
+                   f"more than {MAX_SLIDE_STEPS} steps")
             raise SimulationError(f"sliding integration failed at t = {t1:.6g} s "
                                   f"(started at {t0:.6g} s): {why}")
         if T.size > 1:
             parts.append((T, Y, F))
         t, z = float(t1), z1
-        if status != kernel.DIRECTION_SETTLED:
+        if status != codes.DIRECTION_SETTLED:
             break
         x = z[:-1]                  # the error bound is measured from the state itself
         ray = fixed_direction(A1, A2, S, x)
@@ -759,7 +779,7 @@ def sliding_motion(A1, A2, S, Q, x0, t0, t_end, rtol=1e-11, engine="compiled"):
         # long after each refusal (a bounded number of tests per slide)
         wait *= 2.0
         check_from = t + wait
-    nxt = {kernel.EXIT_TO_MODE1: MODE1, kernel.EXIT_TO_MODE2: MODE2}.get(status, MODE1)
+    nxt = {codes.EXIT_TO_MODE1: MODE1, codes.EXIT_TO_MODE2: MODE2}.get(status, MODE1)
     return [_sliding_piece(parts, t0, t, x0, z, SA1, SA2)], nxt
 
 
@@ -795,6 +815,7 @@ def _slide_lsoda(A1, A2, S, Q, x0, t0, t_end, rtol, atol):
         return float(2.0 * z[:n] @ SA2 @ z[:n])
     exit2.terminal, exit2.direction = True, +1
 
+    from scipy.integrate import solve_ivp  # the Python reference only: imported there
     z0 = np.concatenate([x0, [0.0]])
     sol = solve_ivp(rhs, (t0, t_end), z0, method="LSODA", rtol=rtol, atol=atol,
                     dense_output=True, events=(exit1, exit2), max_step=MAX_STEP)

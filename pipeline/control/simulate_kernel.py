@@ -17,8 +17,8 @@ to load):
 * :func:`output_energy_matrix` — ``simulate.output_energy_matrix``'s algorithm, per mode piece.
 * :func:`fixed_step` — the Simulink-like frozen-mode loop.
 
-The tolerances live here because compiled code reads them as constants;
-:mod:`pipeline.control.simulate` imports them from this module.
+The tolerances live in :mod:`pipeline.control.tolerances` (compiled code reads them as
+constants; :mod:`pipeline.control.simulate` imports them from there without importing numba).
 """
 from __future__ import annotations
 
@@ -29,37 +29,18 @@ from numba import njit, vectorize
 # scipy's own DOP853 tableau (the lock pins scipy): the kernel must step exactly like it
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
+from pipeline.control.tolerances import (STEP_FRACTION, MAX_STEP, BLOCK, LIVE, DEAD_BAND,
+                                         DIP_LEVEL, MAX_EIGVEC_COND, MODAL_FLOOR,
+                                         REFINE_POINTS, REFINE_XTOL, TINY, PUSH_TOL,
+                                         ON_SURFACE, MIN_PIECE, SLIDING_ATOL, DIRECTION_TOL,
+                                         SETTLE_WINDOW, OFFSET_GROWTH, MAX_SLIDE_STEPS,
+                                         EXIT_PROBES, REACHED_END, EXIT_TO_MODE1,
+                                         EXIT_TO_MODE2, DIRECTION_SETTLED, STEP_TOO_SMALL,
+                                         TOO_MANY_STEPS)  # noqa: F401
+
 # compiled once per clone (cached beside this module); float division as in C and numpy
 # (x/0 is ±inf or NaN, as scipy's C brentq expects), not Python's ZeroDivisionError
 _jit = njit(cache=True, error_model="numpy")
-
-# ---- event scanner (Python reference: simulate._Scanner) --------------------------------
-STEP_FRACTION = 0.25      # grid step × |rate| of the fastest live term of g
-MAX_STEP = 0.05           # s, coarsest scanning step (also the sliding integrator's max step)
-BLOCK = 16                # grid steps propagated at once
-LIVE = 1e-13              # a term of g is dead when it is this small relative to the largest
-DEAD_BAND = 1e-10         # g must pass this far (relative to |x|²‖S‖) beyond 0 to count as crossed
-DIP_LEVEL = 0.05          # a Hermite minimum below this share of the end values is checked exactly
-MAX_EIGVEC_COND = 1e10    # beyond this cond(V) the modal step rule is not trusted: fastest rate
-MODAL_FLOOR = 1e3         # × eps × cond(V): modal components below it are rounding, not motion
-REFINE_POINTS = 16        # grid points searched for the last inside point before brentq
-REFINE_XTOL = 1e-15       # s (× max(1, t)): crossing times to the last bits
-TINY = 1e-300             # guards divisions by an exactly zero quantity
-# ---- surface logic (simulate.simulate_switched) -----------------------------------------
-PUSH_TOL = 1e-12          # |dg/dt| below this (× |x|²‖S‖‖A‖) is tangency, not pushing
-ON_SURFACE = 1e-14        # |g| below this (× |x|²‖S‖) at t = 0 counts as on the surface
-MIN_PIECE = 1e-12         # s (× max(1, t)): a shorter mode (a grazing touch) is no piece
-# ---- sliding ----------------------------------------------------------------------------
-SLIDING_ATOL = 1e-14      # × max|x|: the motion is homogeneous, so atol scales with |x|
-                          # (Python reference: × max|x0| of the slide; compiled: × max|x(t)|)
-DIRECTION_TOL = 1e-10     # the closed-form tail needs κ·ε below this (ε: direction error)
-SETTLE_WINDOW = 0.1       # s: the direction must stand still over this long to be tested
-OFFSET_GROWTH = 100.0     # a slide's entry g may grow this much relative to |x|², no more
-MAX_SLIDE_STEPS = 500_000  # steps per call (dense output ~0.3 kB each): a runaway is an error
-EXIT_PROBES = 8           # the exit functions are also checked at this many points per step:
-                          # an exit and a return within one step (the motion passing the
-                          # cone's edge, where Sx = 0 and d1, d2 both change sign) leave the
-                          # step ends' signs as they were
 
 # DOP853 (Hairer's) as scipy.integrate.DOP853; the field is autonomous, so no stage times
 _NS = _dop.N_STAGES
@@ -75,9 +56,6 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0      # scipy's rk.py
 ERROR_EXPONENT = -1.0 / (7 + 1)                      # DOP853's error estimator is order 7
 EPS = np.finfo(float).eps
 
-# slide() outcomes
-REACHED_END, EXIT_TO_MODE1, EXIT_TO_MODE2, DIRECTION_SETTLED, STEP_TOO_SMALL, TOO_MANY_STEPS = \
-    0, 1, 2, 3, -1, -2
 
 
 @_jit

@@ -3,7 +3,6 @@ frames."""
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
 from pipeline.study.spec import RunKey
 
@@ -33,7 +32,7 @@ class StudyResult:
                 rows.append({"loop": d.name, "point": d.point.name, "input": inp,
                              "method": d.method.describe(),
                              **{f"k_{s}": d.K[i, j] for j, s in enumerate(d.point.states)}})
-        return pd.DataFrame(rows)
+        return _frame(rows)
 
     def eigenvalues(self):
         """Closed-loop eigenvalues of every loop (sorted by real part)."""
@@ -42,7 +41,7 @@ class StudyResult:
             lam = np.linalg.eigvals(d.A_cl)
             for k, z in enumerate(sorted(lam, key=lambda z: (z.real, z.imag))):
                 rows.append({"loop": d.name, "k": k + 1, "real": z.real, "imag": z.imag})
-        return pd.DataFrame(rows)
+        return _frame(rows)
 
     def switching_matrices(self):
         """Each pair's switching matrix per experiment, one row per matrix row."""
@@ -52,7 +51,7 @@ class StudyResult:
             for i, s in enumerate(states):
                 rows.append({"pair": pair, "experiment": exp, "row": s,
                              **{c: S[i, j] for j, c in enumerate(states)}})
-        return pd.DataFrame(rows)
+        return _frame(rows)
 
     def performance(self):
         """J, Mp, Ts of every run; for switched runs also switches and sliding time, and J
@@ -71,7 +70,7 @@ class StudyResult:
                 row.update(switching_events(r))
                 row["J / best loop"] = r.metrics["J"] / best if best > 0 else np.nan
             rows.append(row)
-        return pd.DataFrame(rows)
+        return _frame(rows)
 
     def to_pandas(self):
         """The performance table (:meth:`performance`)."""
@@ -103,3 +102,8 @@ def switching_events(resp):
             "switches_above_1e-6": int(np.count_nonzero(size > 1e-6 * x0)),
             "sliding_intervals": len(slides),
             "sliding_time_s": float(sum(b - a for a, b in slides))}
+
+
+def _frame(rows):
+    import pandas as pd     # at first use: `from pipeline import run_study` stays cheap
+    return pd.DataFrame(rows)
