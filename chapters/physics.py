@@ -42,7 +42,7 @@ from pipeline.control.switching import santarelli_matrix, santarelli_vectors, sw
 
 SCRIPT = "chapters/physics.py"
 PLANTS = ROOT / "data/physics/plants.toml"
-out = OutputDir(OPTIONS.out or ROOT / "reports" / "physics")
+out = OutputDir(OPTIONS.out or ROOT / "reports" / "physics", ("physics", ""))
 art = Artifacts("Physics — machine data, the thesis's models, and faults on the nonlinear "
                 "plant", SCRIPT, "physics")
 ledger = Ledger(PLANTS)

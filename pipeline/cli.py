@@ -95,12 +95,14 @@ def main(argv=None):
 
 def _run(args):
     if args.command == "study":
-        from pipeline.runtime.outputs import OutputDir
-        from pipeline.study import load_study, run_study
-        study = load_study(args.file)
+        from pipeline.runtime.outputs import OutputDir, writer
+        from pipeline.study.file import load_study        # light: no numeric stack yet
+        study = load_study(args.file)                       # the whole file is checked here
         # The output folder is checked (and staged) before any computation.
         out = OutputDir(Path(args.out) if args.out else
-                        ROOT / "reports" / "studies" / study.name)
+                        ROOT / "reports" / "studies" / study.name,
+                        writer("study", args.file))
+        from pipeline.study.run import run_study
         result = run_study(study, progress=True)
         result.write(out)
         print(f"study {study.name}: {len(result.runs)} runs; outputs in {out.target}")
@@ -127,11 +129,12 @@ def _run(args):
 def _check_chapter_inputs(args):
     """Bad input fails here, in a fraction of a second, before the chapter's imports."""
     from pipeline.io.model_file import load_models
-    from pipeline.runtime.outputs import check_target
-    if args.out:
-        check_target(Path(args.out).resolve())
+    from pipeline.runtime.outputs import check_target, writer
     if getattr(args, "model", None):
         load_models(Path(args.model))
+    if args.out:
+        check_target(Path(args.out).resolve(),
+                     writer(args.command, getattr(args, "model", None) or ""))
 
 
 def _all(args):
@@ -157,7 +160,7 @@ def _conclusions():
     from pipeline.present.artifacts import CSV_FLOAT
     from pipeline.replication.claims import collect_conclusions
     from pipeline.runtime.outputs import OutputDir
-    out = OutputDir(ROOT / "reports" / "conclusions")
+    out = OutputDir(ROOT / "reports" / "conclusions", ("conclusions", ""))
     found = collect_conclusions(ROOT / "reports")
     with out:
         found.to_csv(out.path("claims.csv"), index=False, float_format=CSV_FLOAT)
@@ -168,12 +171,13 @@ def _conclusions():
 
 
 def _sweep(args):
-    from pipeline.runtime.outputs import OutputDir
-    from pipeline.sweep.run import run_sweep
+    from pipeline.runtime.outputs import OutputDir, writer
     from pipeline.sweep.spec import load_sweep
-    from pipeline.sweep.report import write_sweep
     sweep = load_sweep(args.file)
-    out = OutputDir(Path(args.out) if args.out else ROOT / "reports" / "sweeps" / sweep.name)
+    out = OutputDir(Path(args.out) if args.out else ROOT / "reports" / "sweeps" / sweep.name,
+                    writer("sweep", args.file))
+    from pipeline.sweep.run import run_sweep
+    from pipeline.sweep.report import write_sweep
     cache = Path(args.cache) if args.cache else ROOT / "reports" / "sweeps" / ".cache" / sweep.name
     table, stats = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers,
                              cache=cache, progress=True)

@@ -203,7 +203,7 @@ def test_step_disturbance_settles_where_the_loop_says_and_J_is_exact():
 
 def test_algorithm_one_needs_an_alternate_with_one_unstable_mode():
     study = two_point_study(law=st.AlgorithmI())
-    with pytest.raises(SwitchingError, match=r"pairs\.peak_u1/night_u1 \(Algorithm I"):
+    with pytest.raises(SwitchingError, match=r"pairs\[0\] \(peak_u1/night_u1, Algorithm I"):
         st.run_study(study)
 
 
@@ -227,7 +227,7 @@ BAD_EDITS = [
      "unknown key"),
     (lambda s: s.replace('"-1+5j"', '"-1+5q"'), "loops.night_u2.poles[0]", "not a number"),
     (lambda s: s.replace("x0 = { angle = 0.1 }", "x0 = { rotor = 0.1 }"),
-     "experiments.kick.x0.rotor", "no state 'rotor'"),
+     "experiments[0].x0.rotor", "no state 'rotor'"),
     (lambda s: s.replace('kind = "impulse"', 'kind = "ramp"'),
      "experiments[1].disturbance.kind", "must be"),
     (lambda s: s.replace('alternate = "night_u2"', 'alternate = "night_u3"'),
@@ -238,7 +238,7 @@ BAD_EDITS = [
     (lambda s: s.replace("[-0.15, 0.0, -0.2, 0.0]", "[-0.15, 0.0, -0.2, 1e999]"),
      "points.peak.A[1][3]", "not finite"),
     (lambda s: s.replace("[-0.15, 0.0, -0.2, 0.0]", "[-0.15, 0.0, -0.2, 1e300]"),
-     "loops.peak_u1 (point peak, input u1)", ""),
+     "loops.peak_u1 (point peak, input u1): A[1][3] = 1e+300: entries beyond 1e+12", ""),
 ]
 
 
@@ -320,7 +320,9 @@ def test_simulation_errors_name_the_pair_and_experiment(monkeypatch):
     with pytest.raises(SimulationError) as err:
         st.run_study(study)
     msg = str(err.value)
-    assert msg.startswith("my.toml: pairs.peak_u1/night_u1, experiment 'kick': more than 1 ")
+    assert msg.startswith("my.toml: pairs[0] (peak_u1/night_u1), experiments[0] (kick): more "
+                          "than 1 ")
+    assert "raise max_events (a study file's top-level key" in msg
 
 
 def test_a_pair_compares_its_loops_from_the_masters_start():
@@ -406,3 +408,110 @@ def test_a_step_experiment_is_homogeneous_in_its_size_and_matches_the_chattering
     A2 = study_run._plant_run(result.study, e, d2, d1)[0]
     Jh = [simulate_fixed_step(A1, A2, study_run._pad(S), C, x0, 6.0, h).J for h in (1e-4, 1e-5)]
     assert resp.metrics["J"] == pytest.approx((10 * Jh[1] - Jh[0]) / 9, rel=1e-7)
+
+
+# -- issue 25: the whole file is checked, in one line, before anything is computed ---------
+
+FIRST_PAIR = 'master = "peak_u1"\nalternate = "valley_u1"'
+EARLY_EDITS = [
+    (lambda s: s.replace("R = 0.5", "R = -0.5"), "loops.valley_u1 (point valley, input u1)",
+     "Q must be positive semidefinite and R positive definite"),
+    (lambda s: s.replace("R = 0.5", "R = 0.5\nQ = [[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, 1, 0], "
+                                    "[0, 0, 0, 1]]"),
+     "loops.valley_u1 (point valley, input u1)", "Q must be positive semidefinite"),
+    (lambda s: s.replace('input = "u2", size', 'input = "u3", size'),
+     "experiments[1].disturbance.input", "no input 'u3'"),
+    (lambda s: s.replace('output = "speed"', 'output = "sped"'), "experiments[1].output",
+     "no state 'sped'"),
+    (lambda s: s.replace("x0 = {{ angle = 0.1 }}".format(), "x0 = [0.1, 0.0]"),
+     "experiments[0].x0", "has 2 entries"),
+    (lambda s: s.replace('name = "evening"', f'name = "{"e" * 300}"'), "name",
+     "300 characters: at most 100"),
+    (lambda s: s.replace('alternate = "valley_u1"', 'alternate = "peak_u1"'),
+     "pairs[0].alternate", "the same loop as the master"),
+    (lambda s: s.replace('name = "peak to night"', 'name = "peak_u1 valley_u1"'), "pairs[1]",
+     "both write files named 'peak_u1_valley_u1'"),
+    (lambda s: s.replace('name = "kick"', 'name = "kick 1"').replace('name = "bump"',
+                                                                      'name = "kick_1"'),
+     "experiments[1]", "both write files named 'kick_1'"),
+    (lambda s: s.replace("horizon = 8.0", "horizon = 1e9"), "horizon",
+     "needs 1e+12 samples on the 0.001 s grid (7.28 TiB per sampled signal)"),
+    (lambda s: s.replace("horizon = 8.0", "horizon = 1e5"), "horizon", "at most 10000 s"),
+    (lambda s: s.replace("horizon = 8.0", "horizon = 1e-6"), "horizon",
+     "shorter than 10 steps"),
+    (lambda s: s.replace("horizon = 8.0", "horizon = 8.0\nmax_events = 0"), "max_events",
+     "must be an integer"),
+]
+
+
+@pytest.mark.parametrize("edit, key, problem", EARLY_EDITS)
+def test_bad_study_is_one_line_before_any_design(tmp_path, edit, key, problem, cli_in_process):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(edit(study_text()))
+    proc = cli_in_process("study", bad, "--out", tmp_path / "out")
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1, proc.stderr               # no progress line first
+    assert proc.stderr.startswith(f"error: {bad}: {key}: ") and problem in proc.stderr, \
+        proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_a_study_file_that_is_not_text_is_one_line(tmp_path, cli_in_process):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(bytes(range(256)) * 64)
+    proc = cli_in_process("study", bad)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert proc.stderr.startswith(f"error: {bad}: not a text file (not UTF-8")
+
+
+def test_max_events_is_a_study_option(tmp_path, cli_in_process):
+    study = tmp_path / "few.toml"
+    study.write_text(study_text().replace("horizon = 8.0", "horizon = 8.0\nmax_events = 1"))
+    assert st.load_study(study).max_events == 1
+    proc = cli_in_process("study", study, "--out", tmp_path / "out")
+    assert proc.returncode == 2
+    assert "more than 1 switching events" in proc.stderr and "raise max_events" in proc.stderr
+
+
+def test_the_api_refuses_a_pair_of_one_loop_before_designing():
+    study = two_point_study(pairs=[st.Pair("peak_u1", "peak_u1")])
+    with pytest.raises(DataError, match=r"pairs\[0\]\.alternate: the same loop"):
+        st.run_study(study)
+
+
+def test_findings_when_no_switched_run_has_a_finite_ratio():
+    from pipeline.study.report import _findings
+    perf = pd.DataFrame({"kind": ["switched"] * 2, "system": ["a", "b"],
+                         "experiment": ["e", "e"], "J": [np.nan, np.inf],
+                         "J / best loop": [np.nan, np.nan], "sliding_time_s": [0.0, 0.0],
+                         "switches": [0, 0]})
+    text = _findings(perf)
+    assert "2 of 2 switched runs have no finite J / best loop" in text
+
+
+def test_a_study_of_huge_states_is_one_line_or_a_report(tmp_path, cli_in_process):
+    study = tmp_path / "huge.toml"
+    study.write_text(study_text().replace("x0 = {{ angle = 0.1 }}".format(),
+                                          "x0 = { angle = 1e300 }")
+                     .replace("size = 0.02", "size = 0.0"))
+    proc = cli_in_process("study", study, "--out", tmp_path / "out")
+    assert "Traceback" not in proc.stderr
+    if proc.returncode:
+        assert proc.returncode == 2
+        assert len([x for x in proc.stderr.splitlines() if not x.startswith("[")]) == 1
+    else:
+        assert "no finite J / best loop" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_a_bad_study_file_is_refused_before_the_numeric_stack_is_imported(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(study_text().replace("R = 0.5", "R = 0.5\nweight = 3"))
+    code = ("import sys, time; t = time.perf_counter(); from pipeline import cli; "
+            f"rc = cli.main(['study', {str(bad)!r}]); "
+            "print(rc, time.perf_counter() - t, *sorted(m for m in ('control', 'scipy', "
+            "'matplotlib', 'pandas', 'numba') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT)
+    words = proc.stdout.split()
+    assert words[0] == "2" and words[2:] == [], proc.stdout + proc.stderr
+    assert "loops.valley_u1.weight: unknown key" in proc.stderr

@@ -46,6 +46,42 @@ def weights(rule, A, B, C=None, Q=None, R=None):
     raise DesignError(f"unknown weighting rule {rule!r} (bryson, boudarel, custom)")
 
 
+MAX_ENTRY = 1e12        # |entry| of A or B beyond which double precision cannot design
+
+
+def check_magnitudes(A, B):
+    """Refuse entries of ``A`` or ``B`` that are not finite or beyond :data:`MAX_ENTRY`:
+    the eigenvalue and Riccati computations lose every digit there, and their messages
+    (e.g. "not stabilizable") would point the wrong way."""
+    for name, M in (("A", A), ("B", B)):
+        M = np.asarray(M, float)
+        if not np.all(np.isfinite(M)):
+            raise DesignError(f"{name} has an entry that is not finite")
+        big = float(np.abs(M).max()) if M.size else 0.0
+        if big > MAX_ENTRY:
+            i, j = np.unravel_index(int(np.abs(M).argmax()), M.shape)
+            raise DesignError(f"{name}[{i}][{j}] = {M[i, j]:.3g}: entries beyond "
+                              f"{MAX_ENTRY:.0e} cannot be designed with in double precision "
+                              "(check the units)")
+
+
+def check_weights(Q, R, n, m):
+    """Q (n × n) symmetric positive semidefinite and R (m × m) symmetric positive definite."""
+    Q, R = np.atleast_2d(np.asarray(Q, float)), np.atleast_2d(np.asarray(R, float))
+    if Q.shape != (n, n) or R.shape != (m, m):
+        raise DesignError(f"Q must be {n} x {n} and R {m} x {m} (Q is {Q.shape[0]} x "
+                          f"{Q.shape[1]}, R is {R.shape[0]} x {R.shape[1]})")
+    if not (np.all(np.isfinite(Q)) and np.all(np.isfinite(R))):
+        raise DesignError("Q and R must be finite")
+    for name, M in (("Q", Q), ("R", R)):
+        if not np.allclose(M, M.T, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(M).max())):
+            raise DesignError(f"{name} must be symmetric")
+    q, r = np.linalg.eigvalsh(Q).min(), np.linalg.eigvalsh(R).min()
+    if q < -1e-9 * max(1.0, np.abs(Q).max()) or r <= 1e-14 * max(1.0, np.abs(R).max()):
+        raise DesignError(f"Q must be positive semidefinite and R positive definite (the "
+                          f"smallest eigenvalue of Q is {q:.3g}, of R {r:.3g})")
+
+
 def _check_stabilizable(A, B):
     # PBH test on the closed right half plane.
     n = A.shape[0]
@@ -75,6 +111,8 @@ def lqr_gain(A, B, Q, R):
         If (A, B) is not stabilizable or the Riccati equation has no stabilizing solution.
     """
     A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
+    check_magnitudes(A, B)
+    check_weights(Q, R, A.shape[0], B.shape[1])
     _check_stabilizable(A, B)
     try:
         K, P, E = control.lqr(A, B, Q, R, method=RICCATI_METHOD)

@@ -546,7 +546,8 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
         events += 1
         if events > max_events:
             raise SimulationError(f"more than {max_events} switching events before "
-                                  f"t = {run.t:.6g} s (of {t_end:g} s); raise max_events")
+                                  f"t = {run.t:.6g} s (of {t_end:g} s); raise max_events (a "
+                                  "study file's top-level key, or this function's argument)")
         kind = run.slide(t_end) if kind == SLIDING else run.follow_mode(kind, t_end)
     return Run(run.pieces, t_end, run.C, label, engine)
 

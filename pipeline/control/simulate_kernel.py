@@ -25,13 +25,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, vectorize
+
+from pipeline.runtime.jit_cache import ensure_cache
+
+_CACHE = ensure_cache(__file__)    # False: no writable cache folder (said in one line)
+
+from numba import njit, vectorize  # noqa: E402  (after ensure_cache sets NUMBA_CACHE_DIR)
 # scipy's own DOP853 tableau (the lock pins scipy): the kernel must step exactly like it
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 # compiled once per clone (cached beside this module); float division as in C and numpy
 # (x/0 is ±inf or NaN, as scipy's C brentq expects), not Python's ZeroDivisionError
-_jit = njit(cache=True, error_model="numpy")
+_jit = njit(cache=_CACHE, error_model="numpy")
 
 # ---- event scanner (Python reference: simulate._Scanner) --------------------------------
 STEP_FRACTION = 0.25      # grid step × |rate| of the fastest live term of g
@@ -98,7 +103,7 @@ def weight(d1, d2, clip):
     return 0.5
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
+@vectorize(["float64(float64, float64)"], cache=_CACHE)
 def filippov_weight(d1, d2):
     """Filippov's γ in [0, 1] (:func:`weight` clipped); a ufunc, for scalars or arrays."""
     return weight(d1, d2, True)

@@ -10,13 +10,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from pipeline.runtime.jit_cache import ensure_cache
+
+_CACHE = ensure_cache(__file__)    # False: no writable cache folder (said in one line)
+
+from numba import njit  # noqa: E402  (after ensure_cache sets NUMBA_CACHE_DIR)
 
 # indices into the parameter vector
 XD, XD1, XQ, TD0, M, D, OMEGA0, KA, TA, EFD_MIN, EFD_MAX, VB, HALF, HAS_UPFC, PM, VREF = range(16)
 
 
-@njit(cache=True)
+@njit(cache=_CACHE)
 def _field(p, x, u, pss, rows, terminal, out):
     delta, w, Eq, Efd = x[0], x[1], x[2], x[3]
     if terminal:
@@ -47,7 +52,7 @@ def _field(p, x, u, pss, rows, terminal, out):
     out[3] = dEfd
 
 
-@njit(cache=True)
+@njit(cache=_CACHE)
 def run(p, rows_healthy, rows_fault, fault_kind, t_on, t_off, x_op, u_op, gains, S, has_S,
         band, at_point, which, low, high, n, step, n_sub):
     """Integrate ``n`` controller steps; returns states, modes and input deviations."""

@@ -23,7 +23,7 @@ from pipeline.present.artifacts import CSV_FLOAT, Artifacts
 from pipeline.errors import DataError
 from pipeline.io.model_file import load_models, require
 from pipeline.io.values import read_toml
-from pipeline.runtime.outputs import OutputDir
+from pipeline.runtime.outputs import OutputDir, writer
 from pipeline.replication.grids import side_by_side
 from pipeline.replication.report import ThesisReport
 from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence
@@ -92,7 +92,8 @@ class ChapterRun:
         default = f"{name}-{options.model.stem}" if options.model else name
         # `make notebooks` points this at notebooks/ so a notebook writes nothing elsewhere
         reports = Path(os.environ.get("PIPELINE_REPORTS", ROOT / "reports"))
-        self.out = OutputDir(options.out or reports / default)
+        self.out = OutputDir(options.out or reports / default,
+                             writer(name, options.model or ""))
         self.models = load_models(self.model_file)
         self.printed = read_toml(self.printed_file)
         self.ledger = compare.Ledger(self.printed_file, self.printed)

@@ -36,15 +36,34 @@ Algorithm II on the first state:
 ...      <= perf.loc[perf.system == "peak_u1", "J"].iloc[0])
 True
 """
-from pipeline.control.model import Model
-from pipeline.study.file import load_study, parse_study
-from pipeline.study.result import StudyResult, switching_events
-from pipeline.study.run import (Design, Response, design_loop, grid, measure, run_study,
-                                single_response, switched_responses)
-from pipeline.study.spec import (AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
-                                 Lqr, Multistage, Pair, Place, RunKey, Study)
+# Lazy (PEP 562): reading and checking a study file (``load_study``) must not import the
+# numeric stack (python-control, scipy, matplotlib): a bad file is refused in a fraction
+# of a second.
+_WHERE = {"Model": "pipeline.control.model",
+          **dict.fromkeys(("load_study", "parse_study"), "pipeline.study.file"),
+          **dict.fromkeys(("StudyResult", "switching_events"), "pipeline.study.result"),
+          **dict.fromkeys(("Design", "Response", "design_loop", "grid", "measure", "run_study",
+                           "single_response", "switched_responses"), "pipeline.study.run"),
+          **dict.fromkeys(("AlgorithmI", "AlgorithmII", "Disturbance", "Experiment", "Gain",
+                           "Loop", "Lqr", "Multistage", "Pair", "Place", "RunKey", "Study"),
+                          "pipeline.study.spec"),
+          "validate_study": "pipeline.study.check"}
 
 __all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
            "AlgorithmII", "Disturbance", "Experiment", "Study", "Design", "Response",
            "RunKey", "StudyResult", "design_loop", "grid", "measure", "single_response",
-           "switched_responses", "switching_events", "run_study", "load_study", "parse_study"]
+           "switched_responses", "switching_events", "run_study", "load_study", "parse_study",
+           "validate_study"]
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        import importlib
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pipeline.study' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -14,6 +14,7 @@ Schema (``data/README.md`` has it in full; ``data/studies/two_points.toml`` is a
     [[pairs]]       master, alternate, optional name, optional [pairs.law]
     [[experiments]] name, output, x0 (table or list), optional disturbance =
                     {kind = "impulse" | "step", input | state, size}
+    max_events = 5000              # switching events of one switched run, at most
 
 Every problem is a :class:`DataError` naming the file and the key.
 """
@@ -28,12 +29,13 @@ from pipeline.io.values import entries as _list, number as _number, numbers as _
     positive as _positive, safe_name, text as _text
 from pipeline.io.model_file import parse_models
 from pipeline.io.values import read_toml
-from pipeline.study.spec import (AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
+from pipeline.study.check import validate_study
+from pipeline.study.spec import (MAX_EVENTS, AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
                                  Lqr, Multistage, Pair, Place, Study)
 
 METHODS = ("lqr", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
-                 "loops", "law", "pairs", "experiments"},
+                 "loops", "law", "pairs", "experiments", "max_events"},
          "loop": {"point", "input", "inputs", "method", "rule", "Q", "R", "output", "poles",
                   "stages", "growth", "K"},
          "law": {"algorithm", "output", "partner"},
@@ -61,14 +63,23 @@ def parse_study(doc, path):
         experiments=[_experiment(i, spec, path)
                      for i, spec in enumerate(_list(doc, "experiments", path))],
         horizon=_positive(doc.get("horizon", 30.0), path, "horizon"),
-        source=str(path))
+        source=str(path), max_events=_max_events(doc, path))
     names = [e.name for e in study.experiments]
     if len(set(names)) != len(names):
         raise DataError(path, "experiments", "experiment names must be unique")
     labels = [p.label for p in study.pairs]
     if len(set(labels)) != len(labels):
         raise DataError(path, "pairs", "pair names must be unique (give each a name)")
+    validate_study(study)
     return study
+
+
+def _max_events(doc, path):
+    value = doc.get("max_events", MAX_EVENTS)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 10 ** 7:
+        raise DataError(path, "max_events", "must be an integer from 1 to 10000000 (switching "
+                                            "events of one switched run, at most)")
+    return value
 
 
 def _known(spec, kind, path, key):

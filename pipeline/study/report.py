@@ -5,14 +5,14 @@ and its SHA-256, then gives the set-up, the designs, the switching matrices and 
 """
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pandas as pd
 
 from pipeline.present import figures
 from pipeline.control import metrics
 from pipeline.present.artifacts import Artifacts
+from pipeline.runtime.outputs import OutputDir, writer
+from pipeline.io.values import entity  # noqa: F401  (re-exported)
 from pipeline.study import RunKey
 
 SHOW_PAST_SETTLING = 1.5    # figures show 1.5 × the longest settling time of the pair's runs
@@ -49,6 +49,8 @@ def write_study(result, out, script="python -m pipeline study"):
                     "of its two loops run alone from the same start (below 1: switching "
                     "helped).\n- **Step disturbances** — Mp and Ts are measured on "
                     "y − y(T); J is ∫₀^T y² dt of y itself.")
+    if not isinstance(out, OutputDir):
+        out = OutputDir(out, writer("study", study.source) if study.source else None)
     return art.write(out, study.name)
 
 
@@ -67,18 +69,30 @@ def _findings(perf):
     helped = sw[sw["J / best loop"] < 1.0]
     lines = [f"- Switching lowered J below both of its loops in **{len(helped)} of "
              f"{len(sw)}** switched runs."]
-    best = sw.loc[sw["J / best loop"].idxmin()]
-    worst = sw.loc[sw["J / best loop"].idxmax()]
-    lines.append(f"- Largest gain: {best.system}, {best.experiment}: J = {best.J:.6g}, "
-                 f"{best['J / best loop']:.3f} × the better loop.")
-    lines.append(f"- Smallest gain: {worst.system}, {worst.experiment}: J = {worst.J:.6g}, "
-                 f"{worst['J / best loop']:.3f} × the better loop.")
+    finite = sw[np.isfinite(sw["J / best loop"].astype(float))]
+    if len(finite) < len(sw):
+        lines.append(f"- {len(sw) - len(finite)} of {len(sw)} switched runs have no finite "
+                     "J / best loop (J is not a finite number, or both loops' J is 0): "
+                     "see the performance table.")
+    if not finite.empty:
+        lines += _extremes(finite)
     sliding = sw[sw.sliding_time_s > 0]
     if len(sliding):
         lines.append(f"- {len(sliding)} of {len(sw)} switched runs slide along xᵀSx = 0 "
                      f"(in total {sliding.sliding_time_s.sum():.3g} s); "
                      f"{int(sw.switches.sum())} switches in all.")
     return "\n".join(lines)
+
+
+def _extremes(sw):
+    lines = []
+    best = sw.loc[sw["J / best loop"].idxmin()]
+    worst = sw.loc[sw["J / best loop"].idxmax()]
+    lines.append(f"- Largest gain: {best.system}, {best.experiment}: J = {best.J:.6g}, "
+                 f"{best['J / best loop']:.3f} × the better loop.")
+    lines.append(f"- Smallest gain: {worst.system}, {worst.experiment}: J = {worst.J:.6g}, "
+                 f"{worst['J / best loop']:.3f} × the better loop.")
+    return lines
 
 
 def _setup(study):
@@ -98,11 +112,6 @@ def _setup(study):
         dist = f", {e.disturbance.describe()}" if e.disturbance else ""
         lines.append(f"- Experiment **{e.name}**: {start}{dist}, output {e.output}.")
     return "\n".join(lines)
-
-
-def entity(text):
-    """A name as a recording entity or file name part (letters, digits, ``_ - .``)."""
-    return re.sub(r"[^\w.-]+", "_", str(text))
 
 
 def _figures(result, art):

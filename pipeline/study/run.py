@@ -10,20 +10,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.control import metrics
-from pipeline.control.design import lqr_gain, multistage_lqr_gains, place_gain, weights
+from pipeline.control.design import check_magnitudes, lqr_gain, multistage_lqr_gains, place_gain, weights
 from pipeline.control.model import Model
 from pipeline.control.simulate import simulate_linear, simulate_switched
 from pipeline.control.switching import santarelli_matrix, santarelli_vectors, switching_matrix
 from pipeline.errors import DataError, DesignError, PipelineError, SimulationError, SwitchingError
 from pipeline.runtime.parallel import in_parallel
 from pipeline.study.result import StudyResult
-from pipeline.study.spec import (AlgorithmI, AlgorithmII, Experiment, Gain, Lqr, Multistage,
-                                 Place, RunKey)
+from pipeline.study.check import (_disturbance_column, _exp_key, _law_output, _output_row,
+                                  _pair_key, _state_vector, validate_study)
+from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqr, Multistage, Place,
+                                 RunKey)
 
 __all__ = ["Design", "Response", "design_loop", "grid", "measure", "single_response",
            "switched_responses", "run_study"]
 
-SAMPLE_STEP = 1e-3          # s, uniform grid of Mp, Ts and the figures
+from pipeline.study.spec import SAMPLE_STEP  # noqa: E402,F401  (s, the uniform grid)
 
 
 @dataclass
@@ -89,6 +91,7 @@ def design_loop(point, inputs, method, name="", where=""):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
+            check_magnitudes(point.A, B)
             K = _gain(point, B, method)
     except DataError:
         raise
@@ -150,19 +153,22 @@ def measure(key, run, n_states=0, about_final=False):
     return Response(key, run, t, y, m, n_states)
 
 
-def _switched_response(key, spec, n_states=0, about_final=False):
+def _switched_response(key, spec, n_states=0, about_final=False, max_events=None,
+                       name=None):
     # module level: worker processes run it
     try:
         # the tolerances measure the plant's states, not a step's constant one
-        run = simulate_switched(*spec, label=str(key), plant_states=n_states or None)
+        extra = {} if max_events is None else {"max_events": max_events}
+        run = simulate_switched(*spec, label=str(key), plant_states=n_states or None,
+                                **extra)
     except SimulationError as exc:
-        raise SimulationError(f"{_run_name(key)}: {exc}") from None
+        raise SimulationError(f"{name or _run_name(key)}: {exc}") from None
     return measure(key, run, n_states, about_final)
 
 
 def _run_name(key):
     if isinstance(key, RunKey):
-        return f"pairs.{key.system}, experiment {key.experiment!r}"
+        return f"pair {key.system}, experiment {key.experiment}"
     return "run " + ("/".join(map(str, key)) if isinstance(key, tuple) else str(key))
 
 
@@ -171,13 +177,15 @@ def single_response(key, A, C, x0, t_end):
     return measure(key, simulate_linear(A, C, x0, t_end, label=str(key)))
 
 
-def switched_responses(specs, n_states=None, about_final=None):
+def switched_responses(specs, n_states=None, about_final=None, max_events=None, names=None):
     """Several switched runs ``{key: (A1, A2, S, C, x0, t_end)}`` on every core, in order.
 
     Each run is exactly what ``simulate_switched`` gives; only where it runs differs.
+    ``names``: ``{key: where}`` for error messages.
     """
-    n_states, about_final = n_states or {}, about_final or {}
-    args = [(k, v, n_states.get(k, 0), about_final.get(k, False)) for k, v in specs.items()]
+    n_states, about_final, names = n_states or {}, about_final or {}, names or {}
+    args = [(k, v, n_states.get(k, 0), about_final.get(k, False), max_events, names.get(k))
+            for k, v in specs.items()]
     return dict(zip(specs, in_parallel(_switched_response, args, what="switched runs")))
 
 
@@ -200,13 +208,13 @@ def run_study(study, progress=False):
     if progress:
         from pipeline.runtime import progress as bars
         bars.set_context(study.name)        # the switched runs' bar names the study too
-    _check_names(study)
+    validate_study(study)           # the whole study, before anything is computed
     designs = {}
     for loop in study.loops:
         designs[loop.name] = design_loop(study.points[loop.point], loop.inputs, loop.method,
                                          loop.name, _where(study, f"loops.{loop.name}"))
     say(f"designed {len(designs)} loops")
-    laws, singles, specs, shape = {}, {}, {}, {}
+    laws, singles, specs, shape, names = {}, {}, {}, {}, {}
     for exp in study.experiments:
         for loop in study.loops:
             d = designs[loop.name]
@@ -218,6 +226,8 @@ def run_study(study, progress=False):
             d1, d2 = designs[pair.master], designs[pair.alternate]
             law = pair.law or study.law
             S = _law_matrix(study, pair, law, d1, d2, _output_row(study, exp, d1.point))
+            names[RunKey(pair.label, exp.name, switched=True)] = \
+                f"{_pair_key(study, pair)} ({pair.label}), {_exp_key(study, exp)} ({exp.name})"
             laws[(pair.label, exp.name)] = S
             A1, C, x0, aug = _plant_run(study, exp, d1, d1)
             A2, _, _, _ = _plant_run(study, exp, d2, d1)
@@ -233,7 +243,8 @@ def run_study(study, progress=False):
     say(f"ran {len(singles)} single loops; running {len(specs)} switched runs")
     try:
         switched = switched_responses(specs, {k: v[0] for k, v in shape.items()},
-                                {k: v[1] for k, v in shape.items()})
+                                      {k: v[1] for k, v in shape.items()},
+                                      getattr(study, "max_events", None), names)
     except SimulationError as exc:
         raise SimulationError(f"{study.source}: {exc}" if study.source else str(exc)) from None
     say("done")
@@ -242,80 +253,6 @@ def run_study(study, progress=False):
 
 def _where(study, key):
     return f"{study.source}: {key}" if study.source else key
-
-
-def _check_names(study):
-    loops = {l.name for l in study.loops}
-    for loop in study.loops:
-        if loop.point not in study.points:
-            raise DataError(study.source, f"loops.{loop.name}.point",
-                            f"no operating point {loop.point!r} "
-                            f"(points: {', '.join(study.points)})")
-    by_name = {l.name: l for l in study.loops}
-    for i, pair in enumerate(study.pairs):
-        for role in ("master", "alternate"):
-            if getattr(pair, role) not in loops:
-                raise DataError(study.source, f"pairs[{i}].{role}",
-                                f"no loop {getattr(pair, role)!r} (loops: "
-                                f"{', '.join(sorted(loops))})")
-        states = [study.points[by_name[getattr(pair, r)].point].states
-                  for r in ("master", "alternate")]
-        if states[0] != states[1]:
-            raise DataError(study.source, f"pairs[{i}]", "the two loops' points have "
-                            f"different states ({', '.join(states[0])} / "
-                            f"{', '.join(states[1])}): a switched loop needs one state vector")
-    if not study.experiments:
-        raise DataError(study.source, "experiments", "the study has no experiment")
-
-
-def _state_vector(study, exp, point):
-    n = len(point.states)
-    where = f"experiments.{exp.name}.x0"
-    if exp.x0 is None:
-        return np.zeros(n)
-    if isinstance(exp.x0, dict):
-        x0 = np.zeros(n)
-        for name, value in exp.x0.items():
-            if name not in point.states:
-                raise DataError(study.source, f"{where}.{name}",
-                                f"no state {name!r} (states: {', '.join(point.states)})")
-            x0[point.states.index(name)] = float(value)
-        return x0
-    x0 = np.asarray(exp.x0, float)
-    if x0.shape != (n,):
-        raise DataError(study.source, where, f"has {x0.size} entries, the states are {n}")
-    return x0
-
-
-def _output_row(study, exp, point):
-    out = exp.output
-    where = f"experiments.{exp.name}.output"
-    if out is None:
-        raise DataError(study.source, where, "missing (a state name or a row of numbers)")
-    if isinstance(out, str):
-        if out not in point.states:
-            raise DataError(study.source, where,
-                            f"no state {out!r} (states: {', '.join(point.states)})")
-        return point.output_row(out)
-    C = np.atleast_2d(np.asarray(out, float))
-    if C.shape != (1, len(point.states)):
-        raise DataError(study.source, where, f"must be one row of {len(point.states)} numbers")
-    return C
-
-
-def _disturbance_column(study, exp, point):
-    d = exp.disturbance
-    where = f"experiments.{exp.name}.disturbance"
-    if (d.input is None) == (d.state is None):
-        raise DataError(study.source, where, "give exactly one of input or state")
-    if d.input is not None:
-        if d.input not in point.inputs:
-            raise DataError(study.source, f"{where}.input",
-                            f"point {point.name} has no input {d.input!r}")
-        return d.size * point.input_columns((d.input,))[:, 0]
-    if d.state not in point.states:
-        raise DataError(study.source, f"{where}.state", f"no state {d.state!r}")
-    return d.size * np.eye(len(point.states))[point.states.index(d.state)]
 
 
 def _plant_run(study, exp, design, master):
@@ -330,7 +267,7 @@ def _plant_run(study, exp, design, master):
     if d.kind == "impulse":
         return A, C, x0 + _disturbance_column(study, exp, master.point), False
     if d.kind != "step":
-        raise DataError(study.source, f"experiments.{exp.name}.disturbance.kind",
+        raise DataError(study.source, f"{_exp_key(study, exp)}.disturbance.kind",
                         f"unknown kind {d.kind!r} (impulse, step)")
     n = A.shape[0]
     b = _disturbance_column(study, exp, design.point)
@@ -350,7 +287,7 @@ def _pad(S):
 
 
 def _law_matrix(study, pair, law, d1, d2, C_exp):
-    where = _where(study, f"pairs.{pair.label}")
+    where = _where(study, _pair_key(study, pair))
     try:
         if isinstance(law, AlgorithmII):
             C = C_exp if law.output is None else _law_output(study, law, d1.point)
@@ -358,9 +295,5 @@ def _law_matrix(study, pair, law, d1, d2, C_exp):
         if isinstance(law, AlgorithmI):
             return santarelli_matrix(*santarelli_vectors(d2.A_cl, partner=law.partner))
     except SwitchingError as exc:
-        raise SwitchingError(f"{where} ({law.describe()}): {exc}") from None
-    raise DataError(study.source, f"pairs.{pair.label}.law", f"unknown law {law!r}")
-
-
-def _law_output(study, law, point):
-    return _output_row(study, Experiment("law", output=law.output), point)
+        raise SwitchingError(f"{where} ({pair.label}, {law.describe()}): {exc}") from None
+    raise DataError(study.source, f"{_pair_key(study, pair)}.law", f"unknown law {law!r}")

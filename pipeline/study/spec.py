@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+SAMPLE_STEP = 1e-3          # s, uniform grid of Mp, Ts and the figures
+MAX_EVENTS = 5000           # switching events of one switched run, at most (``max_events``)
+
 __all__ = ["Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmII", "AlgorithmI",
            "Disturbance", "Experiment", "Study", "RunKey"]
 
@@ -165,6 +168,7 @@ class Study:
     title: str = ""
     source: str = ""              # the study file, if any (named in every error)
     sha256: str = ""
+    max_events: int = MAX_EVENTS  # switching events of one switched run, at most
 
 
 
