@@ -80,6 +80,26 @@ def run_stages(run_one, stages, slots=None):
     slots = slots or max(1, min(2, os.cpu_count() or 1))
     pending, running, codes = list(stages), {}, {}
     total, started = len(pending), time.monotonic()
+
+    def summary():                   # the one line SIGINT/SIGTERM prints (parallel._on_signal)
+        ok = [n for n, c in codes.items() if c == 0]
+        failed = [n for n, c in codes.items() if c]
+        parts = [f"stages finished: {', '.join(ok) or 'none'} (their outputs replaced)"]
+        if failed:
+            parts.append(f"failed: {', '.join(failed)}")
+        stopped = [s.name for s in running.values()] + [s.name for s in pending]
+        if stopped:
+            parts.append(f"stopped or not started: {', '.join(stopped)} (their earlier "
+                         f"outputs untouched)")
+        return "; ".join(parts)
+    previous, parallel.summary = parallel.summary, summary
+    try:
+        return _run_stages(run_one, pending, running, codes, slots, total, started)
+    finally:
+        parallel.summary = previous
+
+
+def _run_stages(run_one, pending, running, codes, slots, total, started):
     while pending or running:
         while pending and len(running) < slots:
             stage = pending.pop(0)
@@ -107,6 +127,7 @@ def _fork(run_one, stage):
         # remove its staging folders; it dies with the parent.
         parallel._die_with_parent()
         parallel._main_pid = None
+        parallel.summary, parallel.quiet = None, True       # the parent says what was done
         outputs._LIVE.clear()
         signal.signal(signal.SIGINT, signal.SIG_IGN)    # the parent's SIGTERM ends it
         parallel.install_termination_handlers()

@@ -10,12 +10,14 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
 from pipeline.replication.chapter import ROOT
 from pipeline.errors import OutputError
-from pipeline.runtime.outputs import MARKER, OutputDir, remove_live_stages
+from pipeline.runtime.outputs import (MARKER, OutputDir, remove_live_stages, scratch_dir,
+                                      write_marker, writer)
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="reads /proc to find the run's processes")
@@ -35,10 +37,11 @@ def stages_beside(folder):
                   if p.name.startswith(f".{folder.name}."))
 
 
-def earlier_output(folder):
-    """A folder as an earlier run left it: the marker and one result file."""
+def earlier_output(folder, by=("python", "")):
+    """A folder as an earlier run (``by``: command and input) left it: the marker and one
+    result file."""
     folder.mkdir()
-    (folder / MARKER).write_text("earlier run\n")
+    write_marker(folder, by, ["earlier.csv"])
     (folder / "earlier.csv").write_text("keep me\n")
     return folder
 
@@ -65,19 +68,18 @@ def test_cli_replaces_its_own_output_and_accepts_empty_folder(tmp_path, cli_in_p
     first = cli_in_process("chapter7", "--out", out)
     assert first.returncode == 0, first.stderr
     assert (out / MARKER).is_file() and (out / "comparison.csv").is_file()
-    (out / "stale.txt").write_text("from an older run")
-    second = cli_in_process("chapter7", "--out", out)         # marker present: replaced
+    (out / "comparison.csv").write_text("edited")            # a file the run wrote: ours
+    second = cli_in_process("chapter7", "--out", out)         # same command: replaced
     assert second.returncode == 0, second.stderr
-    assert (out / MARKER).is_file() and (out / "comparison.csv").is_file()
-    assert not (out / "stale.txt").exists()
+    assert (out / MARKER).is_file() and (out / "comparison.csv").read_text() != "edited"
     assert stages_beside(out) == []
 
 
 def test_cli_bad_input_after_stage_made_leaves_no_stage(tmp_path):
     # the model file is read before any stage is made; whichever comes first, no stage
     # and no change to the earlier outputs may remain
-    out = earlier_output(tmp_path / "out")
     bad = tmp_path / "model.toml"
+    out = earlier_output(tmp_path / "out", writer("chapter6", bad))
     bad.write_text((ROOT / "data/models/chapter6.toml").read_text().replace("-0.0575", "inf", 1))
     proc = run_cli("chapter6", "--model", bad, "--out", out)
     assert proc.returncode == 2 and str(bad) in proc.stderr, proc.stderr
@@ -245,7 +247,7 @@ def end_session(proc):
 @pytest.mark.parametrize("signum, to_group", [(signal.SIGTERM, False),
                                               (signal.SIGINT, True)])   # Ctrl-C: the group
 def test_signal_mid_run_ends_every_process_and_leaves_outputs(tmp_path, signum, to_group):
-    out = earlier_output(tmp_path / "out")
+    out = earlier_output(tmp_path / "out", ("chapter6", ""))
     proc = start_and_wait_for_workers(out)
     try:
         assert children(proc.pid), "the run never had worker processes"
@@ -281,3 +283,145 @@ def test_workers_die_when_the_parent_is_killed(tmp_path):
         end_session(proc)
     assert proc.returncode == -signal.SIGKILL
     assert left == [], f"workers outlived their parent: {left}"
+
+
+# -- issue 25: a marked folder is replaced only by the same run, holding only its files ---------
+
+def one_error_line(proc):
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), \
+        proc.stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def chapter7_out(tmp_path_factory):
+    """A folder ``chapter7 --out`` wrote (copied by each test that changes it)."""
+    import contextlib
+    import io
+    from pipeline import cli
+    out = tmp_path_factory.mktemp("ch7") / "out"
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    from pipeline.runtime import parallel
+    main_pid, hook = parallel._main_pid, sys.excepthook
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            assert cli.main(["chapter7", "--out", str(out)]) == 0
+    finally:
+        for s, h in handlers.items():
+            signal.signal(s, h)
+        parallel._main_pid, sys.excepthook = main_pid, hook
+    return out
+
+
+def copy_of(folder, tmp_path):
+    import shutil
+    dest = tmp_path / "out"
+    shutil.copytree(folder, dest)
+    return dest
+
+
+def test_a_pipeline_folder_holding_a_users_file_is_refused(chapter7_out, tmp_path,
+                                                           cli_in_process):
+    out = copy_of(chapter7_out, tmp_path)
+    (out / "notes.txt").write_text("mine")
+    before = sorted(p.name for p in out.iterdir())
+    line = one_error_line(cli_in_process("chapter7", "--out", out))
+    assert str(out) in line and "notes.txt" in line and "the pipeline did not write" in line
+    assert sorted(p.name for p in out.iterdir()) == before and stages_beside(out) == []
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_a_study_file_inside_its_own_out_folder_is_refused(chapter7_out, tmp_path,
+                                                           cli_in_process):
+    out = copy_of(chapter7_out, tmp_path)
+    study = out / "my_study.toml"
+    study.write_text((ROOT / "data/studies/two_points.toml").read_text())
+    line = one_error_line(cli_in_process("study", study, "--out", out))
+    assert "holds this run's input" in line
+    assert study.read_text() == (ROOT / "data/studies/two_points.toml").read_text()
+
+
+def test_another_command_does_not_replace_a_chapters_folder(chapter7_out, tmp_path,
+                                                           cli_in_process):
+    out = copy_of(chapter7_out, tmp_path)
+    study = tmp_path / "s.toml"
+    study.write_text((ROOT / "data/studies/two_points.toml").read_text())
+    line = one_error_line(cli_in_process("study", study, "--out", out))
+    assert f"{out}: written by `chapter7`, not by this run (`study {study}`)" in line
+    assert (out / "comparison.csv").is_file()
+
+
+def test_two_study_files_with_one_name_do_not_share_a_folder(tmp_path):
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    out = tmp_path / "out"
+    with OutputDir(out, writer("study", a)) as o:
+        o.path("report.html").write_text("a")
+    with OutputDir(out, writer("study", a)) as o:                    # the same file: replaced
+        o.path("report.html").write_text("a again")
+    with pytest.raises(OutputError, match=r"written by `study .*a\.toml`, not by this run "
+                                          r"\(`study .*b\.toml`\)"):
+        OutputDir(out, writer("study", b))
+    assert (out / "report.html").read_text() == "a again" and stages_beside(out) == []
+
+
+def test_two_study_files_with_one_name_default_folder(tmp_path, cli_in_process):
+    import shutil
+    name = f"edge_same_name_{os.getpid()}"
+    files = []
+    for d in ("one", "two"):
+        (tmp_path / d).mkdir()
+        f = tmp_path / d / "s.toml"
+        f.write_text((ROOT / "data/studies/two_points.toml").read_text()
+                     .replace('name = "two_points"', f'name = "{name}"'))
+        files.append(f)
+    target = ROOT / "reports" / "studies" / name
+    try:
+        first = cli_in_process("study", files[0])
+        assert first.returncode == 0, first.stderr
+        line = one_error_line(cli_in_process("study", files[1]))
+        assert str(target) in line and f"written by `study {files[0]}`" in line
+    finally:
+        shutil.rmtree(target, ignore_errors=True)
+
+
+def test_a_marker_of_an_older_version_outside_reports_is_refused(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / MARKER).write_text("Written by the thesis-replication pipeline.\n")
+    (out / "mine.txt").write_text("keep")
+    with pytest.raises(OutputError, match="earlier version of the pipeline"):
+        OutputDir(out)
+    assert (out / "mine.txt").read_text() == "keep"
+
+
+def dead_pid():
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_staging_of_a_killed_run_is_removed_by_the_next(tmp_path):
+    out = earlier_output(tmp_path / "out")
+    pid = dead_pid()
+    stale = tmp_path / f".out.stage-{pid}-abcd"
+    stale.mkdir()
+    (stale / MARKER).write_text("x")
+    moved = tmp_path / f".out.old-{pid}"
+    moved.mkdir()
+    alive = tmp_path / f".out.stage-{os.getppid()}-efgh"      # a live run's: kept
+    alive.mkdir()
+    (alive / MARKER).write_text("x")
+    with OutputDir(out) as o:
+        o.path("new.csv").write_text("new")
+    assert stages_beside(out) == [alive.name]
+
+
+def test_stale_dask_scratch_of_a_killed_run_is_removed_by_the_next():
+    import tempfile
+    stale = Path(tempfile.gettempdir()) / f"sweep-dask-{dead_pid()}-zzzz"
+    stale.mkdir()
+    with scratch_dir("sweep-dask-") as scratch:
+        assert scratch.name.startswith(f"sweep-dask-{os.getpid()}-")
+        assert not stale.exists()
+    assert not scratch.exists()

@@ -35,3 +35,43 @@ def test_a_failing_stage_does_not_stop_the_others(tmp_path, capsys):
     assert codes == {"a": 0, "bad": 2, "c": 0}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "bad", "c"]
     assert "bad FAILED (exit 2)" in capsys.readouterr().out
+
+
+def test_an_interrupted_all_says_which_stages_finished(tmp_path):
+    """One line, from the parent, naming the stages done and those stopped (issue 25)."""
+    import signal
+    import subprocess
+    import sys
+    script = f"""
+import os, signal, sys, threading, time
+from pathlib import Path
+from pipeline import stages
+from pipeline.runtime import parallel
+parallel.install_termination_handlers()
+def run_one(argv):
+    if argv[0] == "quick":
+        return 0
+    time.sleep(60)
+    return 0
+tmp = Path({str(tmp_path)!r})
+todo = [stages.Stage(n, (n,), tmp / n, ()) for n in ("quick", "slow", "later")]
+def interrupt():
+    while not (tmp / "go").exists():
+        time.sleep(0.02)
+    os.kill(os.getpid(), signal.SIGINT)
+threading.Thread(target=interrupt, daemon=True).start()
+real_wait = os.wait
+def wait():
+    pid, status = real_wait()
+    (tmp / "go").write_text("")
+    return pid, status
+os.wait = wait
+stages.run_stages(run_one, todo, slots=2)
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, cwd=stages.ROOT)
+    assert proc.returncode == 128 + signal.SIGINT
+    lines = [x for x in proc.stderr.splitlines() if x.startswith("interrupted")]
+    assert lines == ["interrupted by SIGINT: stages finished: quick (their outputs replaced); "
+                     "stopped or not started: slow, later (their earlier outputs untouched)"], \
+        proc.stderr

@@ -24,6 +24,8 @@ __all__ = ["in_parallel", "install_termination_handlers"]
 PR_SET_PDEATHSIG = 1            # from <linux/prctl.h>
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _main_pid = None                # the process whose handlers are installed
+summary = None                  # () -> what the run has done, for the signal's line
+quiet = False                   # a stage of `all`: its parent says what was done
 
 
 def in_parallel(fn, arg_tuples, what=None):
@@ -113,10 +115,14 @@ def _on_signal(signum, frame):
     outputs.remove_live_stages()
     name = signal.Signals(signum).name
     done = outputs.written()
-    if done:
+    if summary is not None:
+        what = summary()
+    elif done:
         what = f"outputs already written in {', '.join(map(str, done))}; nothing else changed"
     else:
         what = "no outputs written; earlier outputs untouched"
+    if quiet:
+        os._exit(128 + signum)
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
