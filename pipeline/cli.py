@@ -21,7 +21,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from pipeline.errors import USER_ERRORS
+from pipeline.errors import USER_ERRORS, PipelineWarning
 from pipeline.runtime.parallel import install_termination_handlers
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,6 +34,15 @@ def one_line_errors(exc_type, exc, tb, _default=sys.excepthook):
         print(f"error: {exc}", file=sys.stderr)
     else:
         _default(exc_type, exc, tb)
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None,
+                      _default=warnings.showwarning):
+    """A :class:`PipelineWarning` as one line (``warning: file: key: …``)."""
+    if issubclass(category, PipelineWarning):
+        print(f"warning: {message}", file=sys.stderr, flush=True)
+    else:
+        _default(message, category, filename, lineno, file, line)
 
 
 def _parser():
@@ -85,6 +94,8 @@ def main(argv=None):
         # simulation step turns them into a one-line error naming what it was working on.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.simplefilter("always", PipelineWarning)
+            warnings.showwarning = _one_line_warning
             return _run(args)
     except USER_ERRORS as exc:
         from pipeline.runtime.outputs import remove_live_stages

@@ -3,7 +3,7 @@ problem is (file and key; model and input), so the command line prints it as it 
 from __future__ import annotations
 
 __all__ = ["PipelineError", "DataError", "DesignError", "SwitchingError", "SimulationError",
-           "OutputError", "USER_ERRORS"]
+           "OutputError", "PipelineWarning", "USER_ERRORS"]
 
 
 class PipelineError(ValueError):
@@ -33,6 +33,10 @@ class SimulationError(PipelineError):
 
 class OutputError(PipelineError):
     """An output folder cannot be written without risking a user's files."""
+
+
+class PipelineWarning(UserWarning):
+    """Something in an input that runs but looks wrong (one line: file, key, what)."""
 
 
 USER_ERRORS = (PipelineError,)

@@ -96,3 +96,36 @@ def test_cli_chapter_model_without_a_needed_input_names_it(tmp_path, cli_in_proc
     assert len(lines) == 1 and str(bad) in lines[0]
     assert "models.light.inputs" in lines[0] and "'deltaE'" in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+# -- issue 25: numba's cache when its usual folders are not writable --------------------------
+
+def test_the_kernels_cache_falls_back_when_numbas_folders_are_not_writable(tmp_path,
+                                                                           monkeypatch, capsys):
+    import os
+    from numba.core import config
+    from pipeline.runtime import jit_cache
+    blocker = tmp_path / "a file"                   # nothing can be made under a file
+    blocker.write_text("")
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker / "cache"))
+    monkeypatch.setattr(config, "CACHE_DIR", config.CACHE_DIR)
+    monkeypatch.setattr(jit_cache, "_said", set())
+    monkeypatch.setattr(jit_cache.tempfile, "gettempdir", lambda: str(tmp_path))
+    assert jit_cache.ensure_cache(blocker / "kernel.py")         # read-only install, no home
+    fallback = tmp_path / f"numba-cache-{os.getuid()}"
+    assert os.environ["NUMBA_CACHE_DIR"] == str(fallback) == config.CACHE_DIR
+    assert capsys.readouterr().err == (f"note: numba's cache goes to {fallback} (its usual "
+                                       "folders are not writable)\n")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocker / "given"))   # and no temp folder either
+    monkeypatch.setattr(jit_cache.tempfile, "gettempdir", lambda: str(blocker))
+    assert not jit_cache.ensure_cache(blocker / "kernel.py")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not cached" in err
+
+
+def test_a_module_whose_folder_is_writable_keeps_numbas_own_cache(tmp_path, monkeypatch):
+    from pipeline.runtime import jit_cache
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert jit_cache.ensure_cache(tmp_path / "kernel.py")
+    assert "NUMBA_CACHE_DIR" not in __import__("os").environ

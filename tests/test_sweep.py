@@ -166,6 +166,9 @@ def test_sigterm_ends_the_cluster_leaves_no_scratch_and_the_sweep_resumes(sweep_
     assert list(cache.glob("*.json")), "no task finished within 60 s"
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=30) == 143
+    said = proc.stderr.read().decode().strip().splitlines()
+    assert said[-1].startswith("interrupted by SIGTERM: ")
+    assert not [x for x in said if "ERROR" in x or "WARNING" in x or "Traceback" in x], said
     time.sleep(1.0)
     alive = [p for p in os.listdir("/proc") if p.isdigit() and _session(p) == proc.pid]
     assert alive == []
@@ -219,3 +222,147 @@ def test_a_point_where_the_arithmetic_fails_is_a_row_too(sweep_file):
     sweep.grid["M"] = [0.0]                     # no inertia: the model divides by M
     table, _ = run_sweep(sweep, workers=0)
     assert table.error.str.contains("machine.M = 0 must be positive").all() and len(table) == 4
+
+
+# -- issue 25 --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("edit, key, problem", [
+    (lambda s: s.replace("P = [0.4, 0.8]", "P = [-0.4, 0.8]"), "grid.P", "must not be negative"),
+    (lambda s: s.replace("[grid]\nP = [0.4, 0.8]\nxBV = [0.3]\nVt = [1.0]",
+                         "[grid]\nVt = [1.0]\n[sample]\nn = 3\nseed = 7\n"
+                         "ranges = { P = [-0.3, 1.0] }"), "sample.ranges.P",
+     "must not be negative"),
+    (lambda s: s.replace("xBV = [0.3]", "\n".join(f"{k} = [{', '.join(['0.3'] * 40)}]"
+                                                  for k in ("xBV", "xE", "xtE", "xd", "xq"))),
+     "grid", "2.05e+08 points × 2 inputs × 1 pairs = 4.1e+08 tasks: at most 1e+06"),
+    (lambda s: s.replace("[grid]\nP = [0.4, 0.8]\nxBV = [0.3]\nVt = [1.0]",
+                         "[grid]\nVt = [1.0]\n[sample]\nn = 100000000\nseed = 7\n"
+                         "ranges = { P = [0.3, 1.0] }"), "sample.n", "at most 1e+06"),
+    (lambda s: s.replace("horizon = 5.0", "horizon = 1e9"), "horizon", "TiB"),
+    (lambda s: s.replace("horizon = 2.0", "horizon = 1e9"), "faults.horizon", "TiB"),
+])
+def test_sweeps_refuse_what_no_plant_has_and_what_no_memory_holds(sweep_file, tmp_path, edit,
+                                                                  key, problem,
+                                                                  cli_in_process):
+    sweep_file.write_text(edit(sweep_file.read_text()))
+    proc = cli_in_process("sweep", sweep_file, "--out", tmp_path / "out", "--workers", "0")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith(f"error: {sweep_file}: {key}: ") and problem in proc.stderr
+    assert proc.stderr.count("\n") == 1, proc.stderr
+
+
+def test_a_negative_reactance_warns_in_one_line(sweep_file):
+    from pipeline.errors import PipelineWarning
+    sweep_file.write_text(sweep_file.read_text().replace("xBV = [0.3]", "xBV = [-0.3, 0.3]"))
+    with pytest.warns(PipelineWarning, match=r"grid\.xBV: a negative reactance \(-0\.3\)"):
+        load_sweep(sweep_file)
+
+
+def test_the_cache_key_carries_the_code_that_computes_a_row(tmp_path):
+    import shutil
+    from pipeline.sweep import task
+    copy = tmp_path / "pipeline"
+    for part in ("sweep", "control", "physics"):
+        shutil.copytree(task.PACKAGE / part, copy / part)
+    first = task.code_version(copy)
+    assert first == task.code_version(copy) and len(first) == 16
+    kernel = copy / "control" / "simulate.py"
+    kernel.write_text(kernel.read_text() + "\n# a change to the simulator\n")
+    assert task.code_version.__wrapped__(copy) != first
+    spec = {"version": task.CACHE_VERSION, "x": 1}
+    assert task.code_version() == task.code_version(task.PACKAGE)
+    from pipeline.sweep.spec import tasks
+    sweep = load_sweep(_tiny(tmp_path))
+    from pipeline.physics.plant import load_plant
+    _, point, inp, pair = tasks(sweep)[0]
+    full = task.task_spec(sweep, load_plant(sweep.plant_file, sweep.plant), point, inp, pair)
+    assert full["code"] == task.code_version() and spec
+
+
+def _tiny(tmp_path):
+    p = tmp_path / "tiny.toml"
+    p.write_text(SWEEP.format(plants=ROOT / "data/physics/plants.toml"))
+    return p
+
+
+def _server(reply=None, http=False):
+    """A server on 127.0.0.1 (port 0) in a thread: says ``reply`` to every connection, or
+    is a plain HTTP server (which says nothing until asked)."""
+    import socket
+    import threading
+    if http:
+        from http.server import HTTPServer, SimpleHTTPRequestHandler
+        srv = HTTPServer(("127.0.0.1", 0), SimpleHTTPRequestHandler)
+        threading.Thread(target=srv.serve_forever, daemon=True).start()
+        return srv, srv.server_address[1], srv.shutdown
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen()
+    stop = threading.Event()
+
+    def serve():
+        sock.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                continue
+            conn.sendall(reply)
+            conn.close()
+    threading.Thread(target=serve, daemon=True).start()
+    return sock, sock.getsockname()[1], lambda: (stop.set(), sock.close())
+
+
+@pytest.mark.parametrize("kind", ["scheme", "garbage", "http", "refused"])
+def test_a_bad_scheduler_is_one_line_exit_2_within_a_time_limit(sweep_file, tmp_path, kind,
+                                                                 cli_in_process, monkeypatch):
+    import time
+    from pipeline.sweep import run as sweep_run
+    monkeypatch.setattr(sweep_run, "CONNECT_SECONDS", 2.0)
+    stop = None
+    if kind == "scheme":
+        address, expect = "foo://127.0.0.1:8786", "unknown scheme 'foo'"
+    elif kind == "refused":
+        _, port, stop = _server(b"")
+        stop()
+        address, expect = f"tcp://127.0.0.1:{port}", "cannot connect"
+    else:
+        _, port, stop = _server(b"SSH-2.0-OpenSSH_9.6\r\n" * 4, http=kind == "http")
+        address = f"tcp://127.0.0.1:{port}"
+        expect = ("nothing was said within 2 s" if kind == "http" else
+                  "not a Dask handshake")
+    try:
+        started = time.monotonic()
+        proc = cli_in_process("sweep", sweep_file, "--out", tmp_path / "out", "--cache",
+                              tmp_path / "c", "--scheduler", address)
+        seconds = time.monotonic() - started
+    finally:
+        if stop and kind != "refused":
+            stop()
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith(
+        f"error: --scheduler {address}: "), proc.stderr
+    assert expect in proc.stderr and seconds < 15
+    assert not (tmp_path / "out").exists()
+
+
+def test_batches_are_sized_from_the_clusters_threads_and_no_dashboard(sweep_file, tmp_path):
+    from distributed import LocalCluster
+    text = sweep_file.read_text().replace("P = [0.4, 0.8]", "P = [0.4, 0.6, 0.8, 1.0]")
+    sweep_file.write_text(text.replace("[faults]\nclearing = [0.05]\nhorizon = 2.0\n", ""))
+    sweep = load_sweep(sweep_file)                                  # 8 tasks
+    with LocalCluster(n_workers=2, threads_per_worker=3, processes=False,
+                      dashboard_address=None) as cluster:
+        _, stats = run_sweep(sweep, scheduler=cluster.scheduler_address, workers=1)
+    assert stats["computed"] == 8 and stats["batch"] == 1           # 8 / (4 × 6 threads)
+    from pipeline.sweep import run as sweep_run
+    seen = {}
+    real = sweep_run._gather
+
+    def gather(client, own, *args):
+        seen["http"] = own.cluster.scheduler.http_server.port
+        return real(client, own, *args)
+    import unittest.mock
+    with unittest.mock.patch.object(sweep_run, "_gather", gather):
+        _, stats = run_sweep(sweep, workers=1, batch=8)
+    assert seen["http"] != 8787, seen           # its HTTP server: a free port, not 8787

@@ -39,7 +39,7 @@ MARKER = ".pipeline-output"
 MARKER_TEXT = ("Written by the thesis-replication pipeline (python -m pipeline).\n"
                "The next run of the same command on the same input replaces this folder,\n"
                "if it holds nothing but the files listed here; any other run refuses it.\n")
-REPORTS = Path(__file__).resolve().parents[2] / "reports"
+REPO = Path(__file__).resolve().parents[2]       # older markers are honoured only in here
 _writer = ("python", "")        # the writer of an OutputDir made without one
 
 
@@ -100,7 +100,8 @@ def check_target(target, writer=None):
     It may be if it does not exist, is an empty folder, or is a folder whose :data:`MARKER`
     names the same command and input as ``writer`` (default: the Python
     API's, ``("python", "")``) and that holds nothing but the files the marker lists. A marker of
-    an earlier version of the pipeline (no list) is honoured only under ``reports/``.
+    an earlier version of the pipeline (no list) is honoured only inside the repository
+    (``reports/``, ``notebooks/reports/``).
     Nothing is changed either way.
 
     Parameters
@@ -147,11 +148,11 @@ def _check_marked(target, writer):
         raise OutputError(f"{target}: cannot be read ({exc.strerror}); refusing to replace "
                           f"it: choose another --out") from None
     if marked is None:
-        if target.resolve().is_relative_to(REPORTS):
-            return                      # the pipeline's own folders, marked by an older version
+        if target.resolve().is_relative_to(REPO):
+            return                      # reports/, notebooks/reports/, marked by an older version
         raise OutputError(f"{target}: written by an earlier version of the pipeline (its "
-                          f"{MARKER} lists no files); refusing to replace it: choose another "
-                          f"--out or delete the folder")
+                          f"{MARKER} lists no files) outside {REPO}; refusing to replace it: "
+                          f"choose another --out or delete the folder")
     command, source, files = marked
     if (command, source) != tuple(writer):
         raise OutputError(f"{target}: written by {_describe((command, source))}, not by this "

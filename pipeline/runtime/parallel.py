@@ -111,6 +111,8 @@ def _on_signal(signum, frame):
         return                          # a swap is under way; raised again once it is done
     for s in _SIGNALS:                  # a second Ctrl-C must not cut the cleanup short
         signal.signal(s, signal.SIG_IGN)
+    import logging
+    logging.disable(logging.CRITICAL)   # e.g. Dask's: the run's one line is all that is said
     _end_children()
     outputs.remove_live_stages()
     name = signal.Signals(signum).name

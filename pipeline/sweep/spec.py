@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.io.values import entries, number, positive, safe_name
+from pipeline.io.values import entries, grid_samples, number, positive, safe_name
+from pipeline.errors import PipelineWarning
 
 __all__ = ["Design", "PairSpec", "Sweep", "load_sweep", "points", "tasks", "GRID_PARAMETERS",
            "CCT_UPPER"]
@@ -27,6 +28,9 @@ GRID_PARAMETERS = {
     "xtE": "network", "xE": "network", "xB": "network", "xBV": "network", "Vb": "network",
     "xd": "machine", "xd1": "machine", "xq": "machine", "Td0": "machine", "M": "machine",
     "D": "machine", "KA": "exciter", "TA": "exciter", "mB": "upfc", "Vdc": "upfc"}
+MAX_TASKS = 1_000_000             # tasks of one sweep, at most (counted before any is built)
+REACTANCES = ("xtE", "xE", "xB", "xBV", "xd", "xd1", "xq")
+NON_NEGATIVE = ("P", "Vt", "Vb", "Td0", "M", "TA", "Vdc")   # physical: never below 0
 KNOWN_KEYS = {"schema", "name", "plant", "grid", "inputs", "pairs", "output", "x0",
               "horizon", "faults", "limits", "sample"}
 
@@ -136,12 +140,17 @@ def load_sweep(path):
     limits = _limits(path, doc)
     _unique_names(path, pairs)
     horizon_f = _fault_horizon(path, faults, clearing)
+    horizon = positive(doc.get("horizon", 10.0), path, "horizon")
+    grid_samples(horizon, 1e-3, path, "horizon")
+    grid_samples(horizon_f, 1e-3, path, "faults.horizon")
+    _size(path, grid, sample, inputs, pairs)
+    _physical(path, grid, sample)
     return Sweep(name=safe_name(doc.get("name", path.stem), path, "name"),
                  plant_file=str(plant_file),
                  plant=plant, grid={k: list(v) for k, v in grid.items()},
                  inputs=tuple(inputs), pairs=pairs, output=output,
                  x0=tuple(float(v) for v in x0),
-                 horizon=positive(doc.get("horizon", 10.0), path, "horizon"),
+                 horizon=horizon,
                  clearing=tuple(float(v) for v in clearing), bus=faults.get("bus", "E"),
                  cct=bool(faults.get("cct", False)),
                  fault_horizon=horizon_f,
@@ -252,6 +261,40 @@ def _limits(path, doc):
             raise DataError(path, f"limits.{k}", "must hold 0 (the operating point): "
                                                  "low ≤ 0 ≤ high, low < high")
     return limits
+
+
+def _size(path, grid, sample, inputs, pairs):
+    """Refuse a sweep of more than :data:`MAX_TASKS` tasks before its points are built."""
+    n = sample["n"] if sample else math.prod(len(v) for v in grid.values())
+    total = n * len(inputs) * len(pairs)
+    if total > MAX_TASKS:
+        key = "sample.n" if sample else "grid"
+        raise DataError(path, key, f"{n:.3g} points × {len(inputs)} inputs × {len(pairs)} "
+                                   f"pairs = {total:.3g} tasks: at most {MAX_TASKS:.0e} "
+                                   "(split the sweep)")
+
+
+def _physical(path, grid, sample):
+    """Refuse values no plant has (negative P, …); warn of a negative reactance (a series
+    capacitor is possible, but it is more often a sign slip)."""
+    ranges = (sample or {}).get("ranges", {})
+    for name in NON_NEGATIVE:
+        lows = [(f"grid.{name}", v) for v in grid.get(name, [])]
+        if name in ranges:
+            lows.append((f"sample.ranges.{name}", ranges[name][0]))
+        for key, v in lows:
+            if v < 0:
+                raise DataError(path, key, f"{v:g}: must not be negative")
+    for name in REACTANCES:
+        lows = [(f"grid.{name}", v) for v in grid.get(name, [])]
+        if name in ranges:
+            lows.append((f"sample.ranges.{name}", ranges[name][0]))
+        for key, v in lows:
+            if v < 0:
+                import warnings
+                warnings.warn(f"{path}: {key}: a negative reactance ({v:g}): a series "
+                              "capacitor? (the sweep runs it)", PipelineWarning, stacklevel=3)
+                break
 
 
 def _unique_names(path, pairs):

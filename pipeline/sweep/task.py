@@ -7,19 +7,37 @@ them when it first runs a task.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
 from pipeline.errors import PipelineError
 from pipeline.sweep.spec import CCT_UPPER, GRID_PARAMETERS
 
-__all__ = ["CACHE_VERSION", "task_spec", "task_key", "evaluate", "evaluate_batch"]
+__all__ = ["CACHE_VERSION", "code_version", "task_spec", "task_key", "evaluate",
+           "evaluate_batch"]
 
 CACHE_VERSION = "sweep-1"          # change when evaluate() changes its numbers
+PACKAGE = Path(__file__).resolve().parents[1]
+CODE = ("sweep/task.py", "sweep/spec.py", "control", "physics")   # what computes a row
+
+
+@functools.lru_cache(maxsize=None)
+def code_version(package=PACKAGE):
+    """SHA-256 (16 hex digits) of the source of the modules that compute a row (this module,
+    the sweep file's reader, :mod:`pipeline.control` and :mod:`pipeline.physics`): a change to
+    any of them gives new cache keys, so a resumed sweep never mixes rows of two versions."""
+    h = hashlib.sha256()
+    for part in CODE:
+        path = Path(package) / part
+        for f in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            h.update(f.relative_to(package).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def task_spec(sweep, plant, point, inp, pair):
@@ -39,7 +57,7 @@ def task_spec(sweep, plant, point, inp, pair):
     dict
         JSON-ready: the input of :func:`evaluate`.
     """
-    return {"version": CACHE_VERSION, "plant": repr((plant.machine, plant.exciter,
+    return {"version": CACHE_VERSION, "code": code_version(), "plant": repr((plant.machine, plant.exciter,
                                                       plant.network, plant.upfc,
                                                       plant.nominal)),
             "point": list(point), "input": inp,
