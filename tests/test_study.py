@@ -436,11 +436,13 @@ EARLY_EDITS = [
      "experiments[1]", "both write files named 'kick_1'"),
     (lambda s: s.replace("horizon = 8.0", "horizon = 1e9"), "horizon",
      "needs 1e+12 samples on the 0.001 s grid (7.28 TiB per sampled signal)"),
-    (lambda s: s.replace("horizon = 8.0", "horizon = 1e5"), "horizon", "at most 10000 s"),
+    (lambda s: s.replace("horizon = 8.0", "horizon = 1e5"), "horizon", "at most 1000 s"),
     (lambda s: s.replace("horizon = 8.0", "horizon = 1e-6"), "horizon",
      "shorter than 10 steps"),
     (lambda s: s.replace("horizon = 8.0", "horizon = 8.0\nmax_events = 0"), "max_events",
      "must be an integer"),
+    (lambda s: s.replace("[-0.15, 0.0, -0.2, 0.0]", "[-0.15, 0.0, -0.2, " + "1" + "0" * 30 + "]"),
+     "loops.peak_u1 (point peak, input u1)", "A[1][3] = 1e+30: entries beyond 1e+12"),
 ]
 
 

@@ -298,10 +298,10 @@ def _server(reply=None, http=False):
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen()
+    sock.settimeout(0.2)
     stop = threading.Event()
 
     def serve():
-        sock.settimeout(0.2)
         while not stop.is_set():
             try:
                 conn, _ = sock.accept()

@@ -13,7 +13,7 @@ __all__ = ["read_toml", "entries", "text", "number", "positive", "numbers", "saf
            "entity", "unique_entities", "grid_samples", "MAX_NAME", "MAX_SAMPLES"]
 
 MAX_NAME = 100          # characters of a name that names a folder or a file
-MAX_SAMPLES = 10_000_000    # points of one run's uniform sampling grid (80 MB per array)
+MAX_SAMPLES = 1_000_001     # points of one run's uniform sampling grid (8 MB per array)
 
 
 def read_toml(path):
