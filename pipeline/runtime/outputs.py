@@ -77,8 +77,10 @@ def _contents(folder):
         rel = Path(dirpath).relative_to(folder)
         for name in filenames:
             out.add((rel / name).as_posix())
-        for name in dirnames:              # an empty folder of the user's counts too
-            if not os.listdir(Path(dirpath) / name):
+        for name in dirnames:              # an empty folder, or a link to one, counts too
+            if os.path.islink(Path(dirpath) / name):
+                out.add((rel / name).as_posix())
+            elif not os.listdir(Path(dirpath) / name):
                 out.add((rel / name).as_posix() + "/")
     out.discard(MARKER)
     return out
