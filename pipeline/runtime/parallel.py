@@ -24,6 +24,8 @@ __all__ = ["in_parallel", "install_termination_handlers"]
 PR_SET_PDEATHSIG = 1            # from <linux/prctl.h>
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _main_pid = None                # the process whose handlers are installed
+summary = None                  # () -> what the run has done, for the signal's line
+quiet = False                   # a stage of `all`: its parent says what was done
 
 
 def in_parallel(fn, arg_tuples, what=None):
@@ -109,14 +111,20 @@ def _on_signal(signum, frame):
         return                          # a swap is under way; raised again once it is done
     for s in _SIGNALS:                  # a second Ctrl-C must not cut the cleanup short
         signal.signal(s, signal.SIG_IGN)
+    import logging
+    logging.disable(logging.CRITICAL)   # e.g. Dask's: the run's one line is all that is said
     _end_children()
     outputs.remove_live_stages()
     name = signal.Signals(signum).name
     done = outputs.written()
-    if done:
+    if summary is not None:
+        what = summary()
+    elif done:
         what = f"outputs already written in {', '.join(map(str, done))}; nothing else changed"
     else:
         what = "no outputs written; earlier outputs untouched"
+    if quiet:
+        os._exit(128 + signum)
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
