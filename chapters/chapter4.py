@@ -411,6 +411,16 @@ for (inp, k), d in upfc_designs.items():
         (f"LQR on a B column within its printed digits, {BOX_MODES[m]}, fitted to the "
          "printed K1, K2 (3 entries for 8 numbers)", upfc_read[inp][m]["K"][k][0])
         for m in holding[inp]])
+# A printed S that no g fits in S = −(ΔKᵀg + gᵀΔK) with the printed ΔK (worst misfit over
+# two tolerances) is proven not to be Algorithm II's matrix of the printed gains: its rows
+# are *inconsistent* (cause unknown), unless a declared reading reproduces them.
+for r in box_rows:
+    if r["digits read as"] == "chop" and r["that fit's worst misfit/tol"] > 2:
+        ledger.evidence(f"4.3/S/{r['input']}", "inconsistent",
+                        "fit_gain_difference_form: no g makes S = −(ΔKᵀg + gᵀΔK) with the "
+                        f"printed K1 − K2 (best {r['S = −(ΔKᵀg+gᵀΔK) fits (of 10 distinct)']} of "
+                        f"10 distinct entries, worst {r['that fit' + chr(39) + 's worst misfit/tol']:.3g}"
+                        " × the tolerance; table upfc_B_within_print)")
 for inp in UPFC_INPUTS:
     out = S_output[inp]
     ledger.compare_matrix(printed[f"4.3/S/{inp}"], upfc_S[(inp, out)], f"S ({inp}, C = {out})", [

@@ -28,7 +28,7 @@ from pipeline.present import figures
 from pipeline.replication import implied
 from pipeline.control import metrics
 from pipeline.replication.chapter import ChapterRun
-from pipeline.replication.compare import count_reproduced, parse_printed
+from pipeline.replication.compare import count_reproduced, parse_printed, row
 from pipeline.control.design import multistage_weights
 from pipeline.study import (Gain, Lqr, Multistage, design_loop, single_response,
                             switched_responses)
@@ -265,6 +265,28 @@ for entry in run.printed_list("switching_matrices"):
                              "nearest printed K2": nearest[0],
                              "max |K2 - nearest|": nearest[1]})
 implied_table = pd.DataFrame(implied_rows)
+
+# In-sample fits (issue 21): where the alternate gain fitted to a printed S (with the case's
+# own printed master) reproduces all but at most one of its 16 entries, the entries it
+# reproduces are an in-sample fit — four parameters fitted to these very numbers, no
+# printed gain to confirm them. A poorer fit (Case I S(dd): 11 of 16) explains nothing.
+for entry in run.printed_list("switching_matrices"):
+    load, master = entry["load"], CASES[PRINTED_CASE[entry["case"]]][1]
+    P = [[parse_printed(v)[0] for v in r] for r in entry["printed"]]
+    gram = output_gramian(printed_loops[(load, master)].A_cl,
+                          models[load].output_row(entry["output"]))
+    fits = [implied.implied_gain_change(P, gram, models[load].input_column(INPUT), w)
+            for w in ([[parse_printed(v)[1] for v in r] for r in entry["printed"]], None)]
+    best = max(fits, key=lambda f: count_reproduced(entry, f.fitted)["reproduced"])
+    hits = [f"[{i + 1},{j + 1}]" for i in range(4) for j in range(4)
+            if row("", "", "", entry["printed"][i][j], float(best.fitted[i, j]))["verdict"]
+            == "reproduced"]
+    if len(hits) >= 15:
+        ledger.evidence(entry["id"], "in-sample fit",
+                        f"implied_gain_change: an alternate gain fitted to this printed S with "
+                        f"the printed {master} master reproduces {len(hits)} of 16 entries "
+                        "(table implied_alternate_gain_7_3); no printed gain confirms it",
+                        entries=hits)
 art.add_table("implied_alternate_gain_7_3", implied_table,
               "The alternate gain K2 each printed S implies for a given master A1 (printed "
               "gain at the case's load): ΔK by least squares on S = T0BΔK + ΔKᵀBᵀT0, each "

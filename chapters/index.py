@@ -75,12 +75,17 @@ def read_claims(reports):
             if (p := reports / ch / "claims.csv").exists()}
 
 
-def conclusions(report, claims):
+def conclusions(report, claims, comparisons=None):
     """The thesis's overall conclusions, tested on every chapter's tables."""
     if "conclusions" not in claims:
         return
     report.section("The thesis's conclusions")
     c = claims["conclusions"]
+    if comparisons:
+        total = summary.class_table(comparisons).iloc[-1]
+        report.text(f"They rest on printed numbers that are, overall, strict "
+                    f"{total['strict_share']} / lenient {total['lenient_share']} reproduced "
+                    "or explained (Scoreboard below).")
     report.text("Claims of §8.1 and the abstract, each tested on the chapters' tables "
                 "(`python -m pipeline conclusions`, `pipeline.replication.claims`; all: "
                 "[conclusions/claims.csv](conclusions/claims.csv)).")
@@ -147,11 +152,22 @@ def build(reports):
                           "FACTS Based Controllers'", toc_levels=(2,))
     report.text("Every number the thesis prints, compared with what we compute from its own "
                 "models, and its claims tested on our tables (made by `chapters/index.py`).")
+    total = summary.class_table(comparisons).iloc[-1]
+    report.text(f"**Overall: {total['compared']} printed numbers compared — strict "
+                f"{total['strict_share']} ({total['strict']}) reproduced or explained, lenient "
+                f"{total['lenient_share']} ({total['lenient']}).** Strict counts reproduced "
+                "numbers, readings declared per item (zero free parameters or a fit "
+                "confirmed out of sample), confirmed errata and causes shown by a "
+                "computation; lenient adds prints proven inconsistent and in-sample fits.")
     main_findings(report, reports, comparisons, claims, studies)
-    conclusions(report, claims)
+    conclusions(report, claims, comparisons)
     beyond_the_thesis(report, reports)
 
     report.section("Scoreboard")
+    report.table(summary.class_table(comparisons), "Compared printed numbers per class, per "
+                 "chapter, with the two shares side by side — strict: reproduced + reading + "
+                 "confirmed erratum + cause shown; lenient: strict + proven inconsistent + "
+                 "in-sample fit (`pipeline.replication.compare.shares`)", verdict_column="")
     report.table(summary.chapter_table(comparisons), "Printed numbers per verdict, per "
                  "chapter", verdict_column="")
     report.table(studies, "Per study, with the verdict in ReScience's terms — full: every "

@@ -26,7 +26,7 @@ from pipeline.io.values import read_toml
 from pipeline.runtime.outputs import OutputDir
 from pipeline.replication.grids import side_by_side
 from pipeline.replication.report import ThesisReport
-from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence
+from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence, share_text
 from pipeline.study import switching_events
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -167,9 +167,10 @@ class ChapterRun:
         front.claims(found)
         front.section("Scoreboard")
         front.text(scoreboard_sentence(cmp) + " Every row: [comparison.csv](comparison.csv).")
-        front.table(scoreboard(cmp), "Printed numbers by verdict; a differing number is "
-                    "explained when a named reading reproduces the print or its note states "
-                    "the cause", "verdict")
+        front.table(scoreboard(cmp), "Compared printed numbers by class (decided by code "
+                    "from the recorded evidence, never by a note: "
+                    "`pipeline.replication.compare.row_class`), the strict and lenient totals, "
+                    "then the numbers not compared", verdict_column="")
         front.section("Printed against ours")
         front.grids(side_by_side(self.printed, cmp), GRID_LEGEND)
         report.blocks[:0] = front.blocks
@@ -178,7 +179,8 @@ class ChapterRun:
         self.artifacts.write(self.out, self.name)
         counts = ", ".join(f"{r.verdict} {r.count}"
                            for r in compare.scoreboard(cmp).itertuples())
-        print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}); "
+        print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}; "
+              f"{share_text(cmp)}); "
               f"outputs in {self.out.target}")
         return cmp
 

@@ -21,70 +21,77 @@ _WHICH = {"reproduced": "within half a unit of the last printed digit",
           "erratum": "the print contradicts itself",
           "not-printed": "lost in the text: ours only",
           "not-reproducible": "cannot be computed from what is printed"}
-_DIFFERS = (("a named reading reproduces the print", "reading"),
-            ("the note states the cause", "cause"), ("unexplained", "unexplained"))
+_CLASS = {"reproduced": "within half a unit of the last printed digit",
+          "reading": "reproduced under the reading declared for its item",
+          "erratum": "the print contradicts itself; a second print, partner or identity confirms",
+          "cause shown": "a computation pins the misprint",
+          "inconsistent": "the print is proven self-contradictory, cause unknown",
+          "in-sample fit": "reproduced only by parameters fitted to these numbers",
+          "unexplained": "none of the above, whatever its note says"}
 
 
-def _differs_classes(cmp):
-    """``{"reading": n, "cause": n, "unexplained": n}`` of the differing rows, or None when
-    the comparison has no ``reading``/``explained`` columns."""
-    if not {"reading", "explained"} <= set(cmp.columns):
-        return None
-    d = cmp[cmp["verdict"].eq("differs")]
-    reading = d["reading"].fillna("").astype(str).str.strip().ne("")
-    explained = _yes(d["explained"]) | reading
-    return {"reading": int(reading.sum()), "cause": int((explained & ~reading).sum()),
-            "unexplained": int((~explained).sum())}
+def _classed(cmp):
+    return cmp if "class" in cmp.columns else compare.classify(cmp)
+
+
+def share_text(cmp):
+    """``"strict 86.0 % (…), lenient 95.0 % (…)"`` — the two shares, computed
+    (:func:`pipeline.replication.compare.shares`)."""
+    s = compare.shares(_classed(cmp))
+    if not s["compared"]:
+        return "nothing compared"
+    return (f"strict {100 * s['strict_share']:.1f} % ({s['strict']} of {s['compared']}), "
+            f"lenient {100 * s['lenient_share']:.1f} % ({s['lenient']})")
 
 
 def scoreboard(cmp):
-    """Counts per verdict, the differing ones split by how they are explained (when the
-    comparison says), with the share of the numbers actually compared."""
+    """Counts per class of the compared rows (:data:`compare.CLASSES`), then the rows not
+    compared by verdict, with the share of the numbers actually compared, and the strict
+    and lenient totals."""
+    cmp = _classed(cmp)
+    s = compare.shares(cmp)
+    compared = s["compared"]
+
+    def share(n):
+        return f"{100 * n / compared:.1f} %" if compared else ""
+
+    rows = [{"class": k, "which": _CLASS[k], "count": s[k], "share of compared": share(s[k])}
+            for k in compare.CLASSES]
+    rows += [{"class": "strict", "which": "reproduced + reading + erratum + cause shown",
+              "count": s["strict"], "share of compared": share(s["strict"])},
+             {"class": "lenient", "which": "strict + inconsistent + in-sample fit",
+              "count": s["lenient"], "share of compared": share(s["lenient"])}]
     counts = cmp["verdict"].value_counts()
-    compared = int(cmp["verdict"].isin(compare.COMPARED).sum())
-    split = _differs_classes(cmp)
-
-    def share(v, n):
-        return f"{100 * n / compared:.1f} %" if compared and v in compare.COMPARED else ""
-
-    rows = []
-    for v in compare.VERDICTS:
-        if v == "differs" and split is not None:
-            rows += [{"verdict": v, "which": what, "count": split[key],
-                      "share of compared": share(v, split[key])} for what, key in _DIFFERS]
-        else:
-            n = int(counts.get(v, 0))
-            rows.append({"verdict": v, "which": _WHICH[v], "count": n,
-                         "share of compared": share(v, n)})
+    rows += [{"class": v, "which": _WHICH[v], "count": int(counts.get(v, 0)),
+              "share of compared": ""} for v in ("not-printed", "not-reproducible")]
     return pd.DataFrame(rows)
 
 
 def scoreboard_sentence(cmp, brief=False):
     """The scoreboard in one sentence (what a reader needs before any table); ``brief``:
     the short form of an overview."""
+    cmp = _classed(cmp)
     c = cmp["verdict"].value_counts()
     n = {v: int(c.get(v, 0)) for v in compare.VERDICTS}
-    compared = n["reproduced"] + n["differs"] + n["erratum"]
+    s = compare.shares(cmp)
+    compared = s["compared"]
     share = f" ({100 * n['reproduced'] / compared:.0f} %)" if compared else ""
-    errata = f"{n['erratum']} {'erratum' if n['erratum'] == 1 else 'errata'}"
-    differ = f"{n['differs']} {'differs' if n['differs'] == 1 else 'differ'}"
-    split = _differs_classes(cmp)
-    ok = compared - split["unexplained"] if split is not None else None
+    lost = (f"{n['not-printed']} lost in the text"
+            + (f", {n['not-reproducible']} not computable" if n["not-reproducible"] else ""))
     if brief:
         text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
-                f"reproduced{share}, {errata}, {differ}")
-        if ok is not None and compared:
-            text += f"; {ok} ({100 * ok / compared:.0f} %) reproduced or explained"
-        return text + (f".** {n['not-printed']} lost in the text"
-                       + (f", {n['not-reproducible']} not computable" if n["not-reproducible"]
-                          else "") + ".")
+                f"reproduced{share}")
+        if compared:
+            text += f"; {share_text(cmp)} reproduced or explained"
+        return text + f".** {lost}."
     text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
-            f"reproduced{share}, {errata} (the print contradicts itself), {differ}.**")
-    if ok is not None and n["differs"]:
-        text += (f" Of the differing, {split['reading']} reproduce under a named reading and "
-                 f"{split['cause']} have a stated cause: **{ok} of {compared} compared numbers "
-                 f"({100 * ok / compared:.0f} %) are reproduced or explained**.")
-    text += (f" {n['not-printed']} cells are lost in the text (ours only)"
-             + (f"; {n['not-reproducible']} cannot be computed from what is printed."
-                if n["not-reproducible"] else "."))
+            f"reproduced{share}.**")
+    if compared:
+        text += (f" By class: {s['reading']} under a declared reading, {s['erratum']} "
+                 f"confirmed errata, {s['cause shown']} with the cause shown, "
+                 f"{s['inconsistent']} proven inconsistent, {s['in-sample fit']} in-sample "
+                 f"fits, {s['unexplained']} unexplained: **{share_text(cmp)}** reproduced or "
+                 "explained (strict: reproduced, readings, confirmed errata, causes shown; "
+                 "lenient adds inconsistent prints and in-sample fits).")
+    text += f" {lost}."
     return text

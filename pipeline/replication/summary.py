@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.replication.compare import VERDICTS
+from pipeline.replication.compare import CLASSES, VERDICTS, classify, shares
 from pipeline.errors import DataError
 from pipeline.io.model_file import load_models
 
@@ -62,16 +62,49 @@ def chapter_table(comparisons):
     return pd.DataFrame(rows + [total])
 
 
+def class_table(comparisons):
+    """One row per chapter and a total: compared rows per class (:data:`CLASSES`), and the
+    strict and lenient counts and shares (:func:`pipeline.replication.compare.shares`, the
+    one definition; README's Fidelity table is tested against this)."""
+    rows = []
+    for ch, df in comparisons.items():
+        rows.append({"chapter": ch, **shares(df if "class" in df.columns else classify(df))})
+    total = {"chapter": "total", **{k: sum(r[k] for r in rows)
+                                    for k in ("compared", *CLASSES, "strict", "lenient")}}
+    n = total["compared"] or float("nan")
+    total.update(strict_share=total["strict"] / n, lenient_share=total["lenient"] / n)
+    out = pd.DataFrame(rows + [total])
+    for k in ("strict_share", "lenient_share"):
+        out[k] = (100 * out[k]).map(lambda v: f"{v:.1f} %")
+    return out
+
+
+def fidelity_markdown(comparisons):
+    """README's Fidelity table (Markdown) from :func:`class_table`."""
+    t = class_table(comparisons)
+    head = ["chapter", "compared", *CLASSES, "strict", "lenient"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in t.to_dict("records"):
+        name = str(r["chapter"]).replace("chapter", "").replace("total", "all")
+        cells = [name, str(r["compared"]), *(str(r[k]) for k in CLASSES),
+                 f"{r['strict']} ({r['strict_share']})", f"{r['lenient']} ({r['lenient_share']})"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def errata(comparisons):
     """Every printed item with an *erratum* row: its entries and the evidence."""
     rows = []
     for ch, df in comparisons.items():
+        df = df if "class" in df.columns else classify(df)
         e = df[df["verdict"] == "erratum"]
         for item, g in e.groupby(e["id"].str.replace(r"\[.*$", "", regex=True), sort=False):
             rows.append({"chapter": ch, "item": item, "entries": ", ".join(
                 re.sub(r"^.*?(\[.*\])$", r"\1", i) for i in g["id"]),
                 "printed": ", ".join(f"{v:.6g}" for v in g["thesis"]),
                 "ours": ", ".join(f"{v:.6g}" for v in g["reproduced"]),
+                "confirmed": ", ".join(sorted(set(
+                    "yes" if c == "erratum" else "no (unexplained)" for c in g["class"]))),
                 "evidence": g["note"].iloc[0]})
     return pd.DataFrame(rows)
 

@@ -2,10 +2,10 @@
 design (whose single-input loops of Tables 4.6/4.7 are run here)."""
 from __future__ import annotations
 
-from pipeline.replication.claims.checks import (MATCH_TOL, MEASURES, _best_of, _measure,
+from pipeline.replication.claims.checks import (MATCH_TOL, combine, MEASURES, _best_of, _measure,
                                                 _no_worse, _outcome, _row, _switch_checks,
                                                 _unit_state)
-from pipeline.replication.claims.registry import Missing, _test
+from pipeline.replication.claims.registry import Missing, Outcome, _test
 from pipeline.study import Lqr, design_loop, single_response
 
 PERF4 = ("study", "run", "Mp", "Ts2", "J")
@@ -145,8 +145,10 @@ def upfc_switching_J_below_both_loops(d):
 
 @_test("chapter4")
 def upfc_deltaE_damps_best(d):
-    """Of the four switched UPFC loops, δE's against the best of the others in Ts and in
-    J. Holds if no worse in both; does not hold otherwise."""
+    """Of the four switched UPFC loops, δE's, read two ways, the verdict on the stricter:
+    (a) the best damped — no worse than the best of the others in Ts and in J; (b) the
+    largest improvement by switching — J reduction relative to its own K1 no smaller than
+    any other input's."""
     df, link = d.table("performance", PERF4), d.link("performance")
     runs = {inp: _row(df, link, study="upfc", run=f"{inp}/switch") for inp in _upfc_inputs(df)}
     checks = [_best_of(m, {inp: _measure(r, m) for inp, r in runs.items()}, "deltaE")
@@ -155,7 +157,18 @@ def upfc_deltaE_damps_best(d):
              for inp, r in runs.items()}
     note = ("J reduction by switching relative to K1: " +
             ", ".join(f"{inp} {100 * g:.3g} %" for inp, g in gains.items()))
-    return _outcome(checks, "δE's switched loop best of the four inputs", [link], note=note)
+    damped = _outcome(checks, "δE's switched loop best of the four inputs", [link])
+    # (b): the reduction, larger is better — compared as the shortfall 1 - reduction.
+    improved = _outcome([_best_of("J reduction", {k: 1 - g for k, g in gains.items()},
+                                  "deltaE")], "δE's J reduction by switching largest of the four",
+                        [link], unit="comparison", note=note)
+    if improved.verdict != "holds":
+        best = max(gains, key=gains.get)
+        improved = Outcome(improved.ours, improved.verdict, improved.evidence,
+                           why=f"Switching cuts δE's J by {100 * gains['deltaE']:.3g} % against "
+                               f"{100 * gains[best]:.3g} % for {best}.")
+    return combine({"(a) best damped (Ts, J)": damped,
+                    "(b) largest improvement by switching": improved})
 
 
 @_test("chapter4")

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.replication.claims.checks import (MEASURES, _best_of, _fmt, _larger, _measure,
+from pipeline.replication.claims.checks import (MEASURES, combine, _best_of, _fmt, _larger, _measure,
                                                 _no_worse, _outcome, _ratio, _row,
                                                 _switch_checks)
-from pipeline.replication.claims.registry import Check, Missing, _test
+from pipeline.replication.claims.registry import Check, Missing, Outcome, _test
 
 I_II_READING = "coordinated gains Ka-Kd, exact"     # table5_5_readings: the chapter's run
 LQG_SWITCH = "switch K1/K2, thesis rule"            # table5_7_switched_lqg rows
@@ -15,12 +15,15 @@ LQG_LOOPS = ("LQG K1", "LQG K2")
 LEDGER_QUANTITY = {"Mp": "Mp", "Ts2": "Ts2", "Ts": "Ts2", "J": "J"}
 
 
-def _ledger_runs(d):
+def _ledger_runs(d, column="reproduced"):
     """Per-run Mp, Ts2, J of Cases I.(i) (Table 5.4 rows) and I.(ii) (Table 5.5 rows) from
-    the ledger: ``{(case, system): {quantity: value}}``; a pair's system is ``"a/b"``."""
+    the ledger: ``{(case, system): {quantity: value}}``; a pair's system is ``"a/b"``.
+    ``column``: ``reproduced`` (ours) or ``thesis`` (the print; NaN where lost)."""
     cmp, link = d.ledger()
+    if column not in cmp.columns:
+        raise Missing(f"comparison.csv has no column {column}", link)
     runs = {}
-    for id_, value in zip(cmp["id"].astype(str), cmp["reproduced"]):
+    for id_, value in zip(cmp["id"].astype(str), cmp[column]):
         if id_.startswith("T5.4/"):
             case, body = "I.i", id_[5:]
         elif id_.startswith("T5.5/"):
@@ -110,10 +113,22 @@ def deltaB_deltaE_switch_improves_mp_ts_J(d):
     return _outcome(checks, "δB/δE ≤ min(δB, δE)", [link])
 
 
+def _guarded(fn):
+    """``fn(d)`` with :class:`Missing` turned into a not-testable outcome."""
+    def run(d):
+        try:
+            return fn(d)
+        except Missing as exc:
+            return Outcome(f"not testable: {exc.what}", "not testable", exc.evidence)
+    return run
+
+
 @_test("chapter5")
 def pss_coordinated_switching_J_below_uncoordinated(d):
-    """Per pair, J of the Case I.(ii) switched loop against J of the Case I.(i) one
-    (switching_events.csv). Holds if no larger for every pair; partly for most."""
+    """Per pair, J of the Case I.(ii) switched loop against J of the Case I.(i) one, on
+    ours (switching_events.csv) and on the printed Tables 5.4/5.5 (comparison.csv's
+    ``thesis``); both shown, the verdict on the stricter of those that can be tested.
+    Holds if no larger for every pair; partly for most."""
     df, link = d.table("switching_events", ("experiment", "J")), d.link("switching_events")
     j = dict(zip(df["experiment"], df["J"]))
     pairs = [e[len("I.ii/"):] for e in df["experiment"] if e.startswith("I.ii/")]
@@ -122,7 +137,22 @@ def pss_coordinated_switching_J_below_uncoordinated(d):
         if f"I.i/{pair}" not in j:
             raise Missing(f"{link} has no I.i/{pair} row", link)
         checks.append(_no_worse(pair, j[f"I.ii/{pair}"], j[f"I.i/{pair}"]))
-    return _outcome(checks, "J(I.(ii)) ≤ J(I.(i))", [link], unit="pairs")
+    ours = _outcome(checks, "J(I.(ii)) ≤ J(I.(i))", [link], unit="pairs")
+    return combine({"ours": ours, "printed": _printed_pair_J(d)})
+
+
+@_guarded
+def _printed_pair_J(d):
+    runs, link = _ledger_runs(d, "thesis")
+    checks = []
+    for (case, system), m in runs.items():
+        if case != "I.ii" or "/" not in system:
+            continue
+        other = runs.get(("I.i", system), {}).get("J", np.nan)
+        if np.isnan(m.get("J", np.nan)) or np.isnan(other):
+            raise Missing(f"the printed J of {system} is lost in Table 5.4 or 5.5", link)
+        checks.append(_no_worse(system, m["J"], other))
+    return _outcome(checks, "J(I.(ii)) ≤ J(I.(i)) as printed", [link], unit="pairs")
 
 
 def _case_ii_pairs(d):
@@ -136,45 +166,98 @@ def _case_ii_pairs(d):
     return pairs, link
 
 
+def _printed_case_ii(d):
+    """The printed Table 5.5 switched rows ``{pair: {measure: value}}`` (comparison.csv's
+    ``thesis``), or :class:`Missing` where a cell is lost."""
+    runs, link = _ledger_runs(d, "thesis")
+    out = {s: {m: _measure(v, m) for m in MEASURES} for (c, s), v in runs.items()
+           if c == "I.ii" and "/" in s}
+    if not out or any(np.isnan(x) for v in out.values() for x in v.values()):
+        raise Missing("the printed Table 5.5 switched rows are incomplete", link)
+    return out, link
+
+
+def _best_pair(systems, claimed, link, statement):
+    checks = [_best_of(m, {s: v[m] for s, v in systems.items()}, claimed) for m in MEASURES]
+    return _outcome(checks, statement, [link], unit="measures")
+
+
 @_test("chapter5")
 def pss_mB_deltaB_switch_best_in_case_ii(d):
     """Case I.(ii): PSS+mB / PSS+δB against the best of the other three switched pairs in
-    |Mp|, Ts and J (table5_5_readings, the chapter's reading). Holds if no worse in all
-    three; partly in two."""
+    |Mp|, Ts and J, on ours (table5_5_readings, the chapter's run) and on the printed
+    Table 5.5; both shown, the verdict on the printed table when it can be tested (our
+    switched rows do not reproduce it, so a verdict on ours tests other numbers), else on
+    ours. Holds if no worse in all three; partly in two."""
     pairs, link = _case_ii_pairs(d)
-    checks = [_best_of(m, {p: _measure(r, m) for p, r in pairs.items()}, "mB/deltaB")
-              for m in MEASURES]
-    return _outcome(checks, "PSS+mB / PSS+δB best of the Case I.(ii) pairs", [link],
-                    unit="measures")
+    ours = _best_pair({p: {m: _measure(r, m) for m in MEASURES} for p, r in pairs.items()},
+                      "mB/deltaB", link, "PSS+mB / PSS+δB best of the Case I.(ii) pairs")
+    def on_print(d):
+        printed, plink = _printed_case_ii(d)
+        return _best_pair(printed, "mB/deltaB", plink, "as printed")
+    return _printed_first(_guarded(on_print)(d), ours)
+
+
+def _printed_first(printed, ours):
+    """Both outcomes shown; the verdict the printed table's when testable, else ours'."""
+    shown = combine({"printed": printed, "ours": ours})
+    lead = printed if printed.verdict != "not testable" else ours
+    name = "printed" if lead is printed else "ours"
+    return Outcome(shown.ours, lead.verdict, shown.evidence,
+                   why=f"{name}: {lead.why}" if lead.why else "")
 
 
 @_test("chapter5")
 def pss_mB_deltaB_switch_best_of_all(d):
     """PSS+mB / PSS+δB against the best of the other seven switched pairs of Cases I.(i)
-    (comparison.csv) and I.(ii) (table5_5_readings) in |Mp|, Ts and J. Holds if no worse
-    in all three; partly in two."""
+    (comparison.csv) and I.(ii) in |Mp|, Ts and J, on ours (table5_5_readings) and on the
+    printed Table 5.5 with our Table 5.4 (its cells are lost in the text); both shown, the
+    verdict as :func:`pss_mB_deltaB_switch_best_in_case_ii`. Holds if no worse in all
+    three; partly in two."""
     pairs, link = _case_ii_pairs(d)
     runs, cmp_link = _ledger_runs(d)
+    case_i = {f"I.i {s}": {m: _measure(v, m) for m in MEASURES}
+              for (c, s), v in runs.items() if c == "I.i" and "/" in s}
     systems = {f"I.ii {p}": {m: _measure(r, m) for m in MEASURES} for p, r in pairs.items()}
-    systems.update({f"I.i {s}": {m: _measure(v, m) for m in MEASURES}
-                    for (c, s), v in runs.items() if c == "I.i" and "/" in s})
-    checks = [_best_of(m, {s: v[m] for s, v in systems.items()}, "I.ii mB/deltaB")
-              for m in MEASURES]
-    return _outcome(checks, "PSS+mB / PSS+δB best of all switched pairs", [link, cmp_link],
-                    unit="measures")
+    ours = _best_pair({**systems, **case_i}, "I.ii mB/deltaB", link,
+                      "PSS+mB / PSS+δB best of all switched pairs")
+    ours = Outcome(ours.ours, ours.verdict, f"{link}, {cmp_link}", ours.why)
+
+    def on_print(d):
+        printed, plink = _printed_case_ii(d)
+        return _best_pair({**{f"I.ii {p}": v for p, v in printed.items()}, **case_i},
+                          "I.ii mB/deltaB", plink, "as printed (Table 5.4: ours)")
+    return _printed_first(_guarded(on_print)(d), ours)
+
+
+def _ess(d):
+    stem = "table5_6_lqr_vs_lqg"
+    df, link = d.table(stem, ("input", "controller", "Ess_mean")), d.link(stem)
+    out = {}
+    for inp in dict.fromkeys(df["input"]):
+        out[inp] = (float(_row(df, link, input=inp, controller="LQR")["Ess_mean"]),
+                    float(_row(df, link, input=inp, controller="LQG")["Ess_mean"]))
+    return out, link
 
 
 @_test("chapter5")
 def lqr_leaves_steady_state_error(d):
-    """Case II.(i): the LQR loop's mean Ess under noise (table5_6_lqr_vs_lqg) against 0,
-    per input. Holds if positive for every input."""
-    stem = "table5_6_lqr_vs_lqg"
-    df, link = d.table(stem, ("input", "controller", "Ess_mean")), d.link(stem)
-    rows = df[df["controller"] == "LQR"]
-    checks = [_larger(f"{r['input']} Ess", r["Ess_mean"], 0.0) for _, r in rows.iterrows()]
-    return _outcome(checks, "Ess(LQR) > 0", [link], unit="inputs",
-                    note="Ess = " + ", ".join(f"{r['input']} {_fmt(r['Ess_mean'])}"
-                                              for _, r in rows.iterrows()))
+    """Case II.(i): "using only LQR control introduces non zero steady state error". Any
+    noisy run has some error (LQG's too), so "Ess(LQR) > 0" would hold vacuously; tested:
+    the LQR loop's mean Ess under noise (table5_6_lqr_vs_lqg) larger than the LQG loop's,
+    per input — the error LQR introduces and LQG removes. Holds if larger for every input."""
+    ess, link = _ess(d)
+    checks = [Check(f"{inp} Ess", lqr > lqg, _ratio(lqg, lqr)) for inp, (lqr, lqg) in ess.items()]
+    out = _outcome(checks, "Ess(LQR) > Ess(LQG)", [link], unit="inputs",
+                   note="Ess LQR / LQG = " + ", ".join(f"{inp} {_fmt(a)} / {_fmt(b)}"
+                                                      for inp, (a, b) in ess.items()))
+    if out.why:
+        fails = [inp for inp, (a, b) in ess.items() if not a > b]
+        out = Outcome(out.ours, out.verdict, out.evidence,
+                      why=f"LQR's steady-state error is the smaller one for "
+                          f"{', '.join(fails)} ({len(fails)} of {len(ess)} inputs): under "
+                          "noise the LQR loop does not have the larger error.")
+    return out
 
 
 def _as_bool(value):
@@ -190,30 +273,22 @@ def _as_bool(value):
 
 @_test("chapter5")
 def lqg_beats_lqr_under_noise(d):
-    """Case II.(i). With lqg_vs_lqr_readings (one row per reading of the LQR loop and
-    input): its lqg_better column, over every row. Without it: mean Ess of LQG against
-    LQR per input (table5_6_lqr_vs_lqg). Holds if LQG is better in every row (no worse in
-    every input); partly in most."""
-    stem = "lqg_vs_lqr_readings"
-    if stem in d.tables:
-        df, link = d.table(stem, ("reading", "input", "J_lqr", "J_lqg", "lqg_better")), d.link(stem)
-        checks = [Check(f"{r['reading']}/{r['input']}", _as_bool(r["lqg_better"]),
-                        _ratio(float(r["J_lqg"]), float(r["J_lqr"]))) for _, r in df.iterrows()]
-        by_reading = {}
-        for c, reading in zip(checks, df["reading"]):
-            by_reading.setdefault(reading, []).append(c.ok)
-        note = "by reading: " + "; ".join(f"{reading} {sum(v)} of {len(v)}"
-                                           for reading, v in by_reading.items())
-        return _outcome(checks, "LQG better than LQR", [link], unit="(reading, input) rows",
-                        note=note)
-    stem = "table5_6_lqr_vs_lqg"
-    df, link = d.table(stem, ("input", "controller", "Ess_mean")), d.link(stem)
-    checks = []
-    for inp in dict.fromkeys(df["input"]):
-        lqg = _row(df, link, input=inp, controller="LQG")["Ess_mean"]
-        lqr = _row(df, link, input=inp, controller="LQR")["Ess_mean"]
-        checks.append(_no_worse(f"{inp} Ess", lqg, lqr))
-    return _outcome(checks, "Ess(LQG) ≤ Ess(LQR)", [link], unit="inputs")
+    """Case II.(i): "the steady state error is minimized compared to conventional LQR" —
+    mean Ess of LQG against LQR per input (table5_6_lqr_vs_lqg). Holds if no larger for
+    every input; partly for most."""
+    ess, link = _ess(d)
+    checks = [_no_worse(f"{inp} Ess", lqg, lqr) for inp, (lqr, lqg) in ess.items()]
+    out = _outcome(checks, "Ess(LQG) ≤ Ess(LQR)", [link], unit="inputs",
+                   note="Ess LQG / LQR = " + ", ".join(f"{inp} {_fmt(b)} / {_fmt(a)}"
+                                                      for inp, (a, b) in ess.items()))
+    if out.why:
+        worst = max(ess, key=lambda k: ess[k][1] / ess[k][0] if ess[k][0] else np.inf)
+        lqr, lqg = ess[worst]
+        out = Outcome(out.ours, out.verdict, out.evidence,
+                      why=f"Under noise LQG's steady-state error is larger than LQR's in "
+                          f"{sum(not c.ok for c in checks)} of {len(checks)} inputs "
+                          f"(up to {_fmt(lqg / lqr)} times, {worst}).")
+    return out
 
 
 @_test("chapter5")

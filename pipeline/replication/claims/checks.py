@@ -98,7 +98,38 @@ def _outcome(checks, statement, evidence, unit="comparisons", holds_at=1.0, note
         text += f" ({'worst' if fails else 'largest'} ratio {worst.ratio:.6g}: {worst.case})"
     if note:
         text += f". {note}"
-    return Outcome(text, _verdict(k, n, holds_at), evidence)
+    return Outcome(text, _verdict(k, n, holds_at), evidence, why=_why(checks, unit))
+
+
+def _why(checks, unit="comparisons"):
+    """One plain sentence on why a claim does not hold (fully), from its checks: how many
+    fail and the worst failure with its ratio; ``""`` when every check holds."""
+    fails = [c for c in checks if not c.ok]
+    if not fails:
+        return ""
+    rated = [c for c in fails if not math.isnan(c.ratio)]
+    worst = max(rated, key=lambda c: c.ratio) if rated else fails[0]
+    text = (f"It fails in {len(fails)} of {len(checks)} {unit}; the worst is {worst.case}"
+            + (f", where the value is {worst.ratio:.4g} times the one it should not exceed"
+               if rated and math.isfinite(worst.ratio) else "") + ".")
+    return text
+
+
+def combine(readings, statement="", evidence=""):
+    """One outcome from the outcomes of several readings of a claim ``{name: Outcome}``:
+    every reading shown, the verdict the strictest of them (the worst), the why that of
+    the reading that gives it."""
+    order = {v: i for i, v in enumerate(("holds", "holds partly", "does not hold",
+                                         "not testable"))}
+    tested = {k: o for k, o in readings.items() if o.verdict != "not testable"}
+    pool = tested or readings
+    name, worst = max(pool.items(), key=lambda kv: order[kv[1].verdict])
+    ours = (statement + " " if statement else "") + "; ".join(
+        f"{k}: {o.verdict} — {o.ours}" for k, o in readings.items())
+    why = f"{name}: {worst.why}" if worst.why else ""
+    links = ", ".join(dict.fromkeys(
+        l.strip() for o in readings.values() for l in o.evidence.split(",") if l.strip()))
+    return Outcome(ours, worst.verdict, evidence or links, why=why)
 
 
 def _row(df, link, **where):

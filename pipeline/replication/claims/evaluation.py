@@ -73,7 +73,7 @@ def _claim_row(c, data):
            else Outcome(c.untestable, "not testable", ""))
     return {"id": c.id, "chapter": c.chapter, "location": c.location,
             "claim": c.claim, "test": c.test, "ours": out.ours,
-            "verdict": out.verdict, "evidence": out.evidence}
+            "verdict": out.verdict, "why": out.why, "evidence": out.evidence}
 
 
 def _read_csv(path):

@@ -20,7 +20,8 @@ __all__ = ["ROOT", "CLAIMS_FILE", "COLUMNS", "VERDICTS", "CHAPTERS", "CONCLUSION
 
 ROOT = Path(__file__).resolve().parents[3]
 CLAIMS_FILE = ROOT / "data/thesis/claims.toml"
-COLUMNS = ["id", "chapter", "location", "claim", "test", "ours", "verdict", "evidence"]
+COLUMNS = ["id", "chapter", "location", "claim", "test", "ours", "verdict", "why",
+           "evidence"]
 VERDICTS = ("holds", "holds partly", "does not hold", "not testable")
 CHAPTERS = ("chapter4", "chapter5", "chapter6", "chapter7")
 CONCLUSIONS = "conclusions"
@@ -62,6 +63,7 @@ class Outcome:
     ours: str
     verdict: str
     evidence: str
+    why: str = ""       # for "holds partly" / "does not hold": one sentence, from the numbers
 
 
 class Missing(Exception):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from pipeline.replication.forensic.changes import KINDS
+from pipeline.replication.forensic.lines import MATRIX_KINDS
 
 __all__ = ["annotate"]
 
@@ -28,29 +29,50 @@ def annotate(comparison, findings):
     DataFrame
         A copy; rows without findings unchanged.
     """
+    from pipeline.replication.compare import classify, item_of
+
     out = comparison.copy()
+    if "evidence" not in out.columns:
+        out["evidence"] = ""
+    out["evidence"] = out["evidence"].fillna("").astype(str)
     pos = {rid: k for k, rid in enumerate(out["id"])}
     ours = dict(zip(out["id"], out["reproduced"]))
+    identities = {}
     for rid, lines in findings.groupby("id", sort=False):
         k = pos.get(rid)
         if k is not None and out.at[k, "verdict"] == "differs":
             _annotate_row(out, k, rid, lines, ours)
-    return out
+            if out.at[k, "evidence"].startswith("erratum (identity)"):
+                identities.setdefault(item_of(rid), out.at[k, "evidence"])
+    # A matrix identity the search confirmed (Y + Yᵀ = S) explains the whole print: the
+    # item's other errata rows are confirmed by it too.
+    for k in range(len(out)):
+        item = item_of(out.at[k, "id"])
+        if (out.at[k, "verdict"] == "erratum" and item in identities
+                and not out.at[k, "evidence"].startswith("erratum (")):
+            out.at[k, "evidence"] = identities[item]
+    return classify(out)
 
 
 def _annotate_row(out, k, rid, lines, ours):
     """Apply the finding lines of a ``differs`` row to row ``k`` of ``out``, in place."""
     confirmed = lines[lines["suggested_verdict"] == "erratum"]
     if len(confirmed):
-        out.at[k, "verdict"], out.at[k, "explained"] = "erratum", "yes"
-        out.at[k, "note"] = f"forensic: {confirmed.iloc[0]['evidence']}"
+        c = confirmed.iloc[0]
+        how = "identity" if c["kind"] in MATRIX_KINDS else "second print"
+        out.at[k, "verdict"] = "erratum"
+        out.at[k, "note"] = f"forensic: {c['evidence']}"
+        out.at[k, "evidence"] = (f"erratum ({how}): forensic {c['kind']}, confirmed by "
+                                 f"{c['confirmed_by']}")
         return
-    if out.at[k, "explained"] == "yes":
+    if out.at[k, "evidence"].startswith("reading ("):
         return
     copy = _copy_explains(lines, rid, out.at[k, "thesis"], ours)
     if copy is not None:
-        out.at[k, "explained"] = "yes"
+        out.at[k, "evidence"] = f"cause shown: forensic near-copy — {copy}"
         out.at[k, "note"] = f"forensic: {copy}"
+        return
+    if out.at[k, "evidence"]:
         return
     fits = lines[lines["kind"].isin(KINDS)]
     if len(fits):

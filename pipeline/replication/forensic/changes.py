@@ -13,6 +13,9 @@ print, and the candidate is the true text):
     a digit 1-9 dropped anywhere (the candidate inserts it).
 ``digit-doubled``
     a digit 1-9 typed twice (the candidate removes one of an equal adjacent pair).
+``digit-added``
+    a spurious non-zero digit anywhere (the candidate removes one digit 1-9; ``4.34615``
+    printed for ``4.3461``); a doubled digit is named ``digit-doubled`` first.
 ``zero-lost`` / ``zero-added``
     a zero dropped / a spurious zero, anywhere, also right after the decimal point
     (``0.523`` printed for ``0.0523``).
@@ -45,7 +48,7 @@ from pipeline.replication.forensic.digits import (MIN_SIG_DIGITS, _decimal, _spl
 __all__ = ["KINDS", "FACTOR_POWERS", "Change", "Match", "single_changes", "explain_number"]
 
 KINDS = ("transposition", "minus-lost", "minus-added", "digit-lost", "digit-doubled",
-         "zero-lost", "zero-added", "point-moved", "factor-lost")
+         "digit-added", "zero-lost", "zero-added", "point-moved", "factor-lost")
 FACTOR_POWERS = (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6)
 
 
@@ -115,6 +118,10 @@ def _candidates(sign, body, factor):
     for k in range(len(body) - 1):
         if body[k] == body[k + 1] and body[k] in "123456789":
             yield Change("digit-doubled", f"digit {body[k]} doubled {_where(sign, body, k)}",
+                         sign + body[:k] + body[k + 1:])
+    for k, ch in enumerate(body):
+        if ch in "123456789" and any(c.isdigit() for c in body[:k] + body[k + 1:]):
+            yield Change("digit-added", f"spurious digit {ch} {_where(sign, body, k)}",
                          sign + body[:k] + body[k + 1:])
     for pos in range(len(body) + 1):
         yield Change("zero-lost", f"zero lost {_where(sign, body, pos)}",
