@@ -669,7 +669,8 @@ art.add_table("hard_cases", pd.DataFrame(hard),
               "chapters/chapter4.py")
 art.add_table("hard_cases_by_item", by_item.reset_index(),
               "Differing rows per printed item: how many a reading reproduces and how many "
-              "are explained (a reading, or the cause stated in the item's differs_note)",
+              "are explained in the strict sense (class reading, erratum or cause shown; "
+              "a note alone explains nothing)",
               "pipeline.replication.compare.Ledger.table")
 
 # %%

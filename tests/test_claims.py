@@ -11,6 +11,7 @@ from pipeline.replication.claims import chapter5, chapter6, chapter7
 from pipeline.replication.claims.checks import _verdict
 from pipeline.errors import DataError
 from pipeline.control.model import Model
+from pipeline.replication.chapter import ROOT
 from pipeline.study import Lqr, Multistage, design_loop, single_response
 
 THESIS = Path("/work/shared/thesis/thesis.txt")
@@ -349,24 +350,54 @@ def test_every_chapter_test_has_a_failing_case():
     assert chapter_tests - computed <= failing
 
 
-def test_lqg_readings_table_is_used_when_present():
+def test_lqg_claim_tests_steady_state_error_as_its_quote_says():
+    """C5.10's quote is about steady-state error: J readings of the LQR loop do not decide it."""
     tables, comparison = ch5(ess={(i, "LQG"): 10.0 for i in INPUTS6})   # Table 5.6: fails
-    rows = [(reading, inp, 1.0, 0.5 if good else 2.0, good, "")
-            for reading, good in (("LQR with the true state", False),
-                                  ("LQR fed the noisy measured state", True),
-                                  ("LQR fed the noisy output via the Kalman channel", True))
-            for inp in INPUTS6]
+    rows = [(reading, inp, 1.0, 0.5, True, "") for reading in ("a", "b") for inp in INPUTS6]
     tables["lqg_vs_lqr_readings"] = _frame(rows, ["reading", "input", "J_lqr", "J_lqg",
                                                   "lqg_better", "note"])
     out = run("lqg_beats_lqr_under_noise", tables)
-    assert out.verdict == "holds partly" and "8 of 12" in out.ours
-    assert "LQR with the true state 0 of 4" in out.ours
-    assert out.evidence == "tables/lqg_vs_lqr_readings.csv"
-    # read back from a CSV the booleans are still booleans; as text they are parsed
-    tables["lqg_vs_lqr_readings"]["lqg_better"] = ["True" if r[4] else "False" for r in rows]
-    assert run("lqg_beats_lqr_under_noise", tables).verdict == "holds partly"
-    tables["lqg_vs_lqr_readings"]["lqg_better"] = True
-    assert run("lqg_beats_lqr_under_noise", tables).verdict == "holds"
+    assert out.verdict == "does not hold" and "Ess(LQG) ≤ Ess(LQR) in 0 of 4" in out.ours
+    assert out.why.startswith("Under noise LQG's steady-state error is larger than LQR's in 4 of 4")
+    assert out.evidence == "tables/table5_6_lqr_vs_lqg.csv"
+
+
+def test_lqr_error_claim_is_not_vacuous():
+    """C5.9: Ess > 0 holds for any noisy loop; the test asks that LQR's exceed LQG's."""
+    tables, _ = ch5(ess={(i, "LQG"): 10.0 for i in INPUTS6})   # LQG worse everywhere, Ess > 0
+    out = run("lqr_leaves_steady_state_error", tables)
+    assert out.verdict == "does not hold" and "Ess(LQR) > Ess(LQG) in 0 of 4" in out.ours
+    assert "LQR's steady-state error is the smaller one" in out.why
+
+
+def test_deltaE_damping_claim_shows_both_readings_and_takes_the_stricter():
+    # (a) δE still best in Ts and J, but (b) its J reduction by switching is the smallest
+    out = run("upfc_deltaE_damps_best", ch4(**{"upfc:deltaE/switch": (-0.55, 1.4, 0.0899)}))
+    assert "(a) best damped (Ts, J): holds" in out.ours
+    assert "(b) largest improvement by switching: does not hold" in out.ours
+    assert out.verdict == "does not hold" and "Switching cuts δE's J by 0.111 %" in out.why
+
+
+def test_table_5_5_claims_show_the_print_and_ours_and_decide_on_the_print():
+    tables, comparison = ch5(readings={"deltaB/deltaE": (-0.08, 0.55, 0.01)})  # ours: partly
+    printed = comparison.assign(thesis=comparison["reproduced"])   # the print: mB/deltaB best
+    out = run("pss_mB_deltaB_switch_best_in_case_ii", tables, printed)
+    assert out.verdict == "holds" and "printed: holds" in out.ours and "ours: holds partly" in out.ours
+    assert out.why == ""
+    worse = printed.copy()
+    worse.loc[worse["id"] == "T5.5/Switch PSS+mB / PSS+deltaB/J", "thesis"] = 0.5
+    out = run("pss_mB_deltaB_switch_best_in_case_ii", tables, worse)
+    assert out.verdict == "holds partly" and out.why.startswith("printed: It fails in 1 of 3")
+    # without a printed column (or with its cells lost) the verdict is ours
+    assert run("pss_mB_deltaB_switch_best_in_case_ii", tables, comparison).verdict == "holds partly"
+
+
+def test_every_claim_that_fails_says_why():
+    for ch in ("chapter4", "chapter5", "chapter6", "chapter7"):
+        g = pd.read_csv(ROOT / "tests/golden" / ch / "claims.csv", keep_default_na=False)
+        failing = g[g["verdict"].isin(["holds partly", "does not hold"])]
+        assert (failing["why"].str.len() > 20).all(), ch
+        assert (g.loc[g["verdict"] == "holds", "why"] == "").all(), ch
 
 
 def test_missing_table_or_column_is_not_testable():

@@ -245,7 +245,7 @@ def test_a_confirmed_but_weak_fit_stays_differs():
     m = {"id": "M", "location": "here", "printed": [["1.0000", "0.0001"], ["-0.0001", "2.0000"]]}
     out = search(comparison((m, [[1.0, 0.000057], [0.000057, 2.0]])), {"M": m})
     row = out[out.id == "M[2,1]"].set_index("kind")
-    assert set(row.index) == {"minus-added", "partner-disagrees"}
+    assert set(row.index) == {"minus-added", "digit-added", "partner-disagrees"}
     assert (row.confirmed_by == "M[1,2]").all() and row.weak.all()
     assert (row.suggested_verdict == "differs").all()
 

@@ -21,6 +21,7 @@ from pipeline.replication.chapter import ROOT
 from pipeline.replication.claims_table import evidence_markdown
 from pipeline.replication.grids import VERDICT_MARKS, side_by_side
 from pipeline.replication.report import ThesisReport
+from pipeline.replication import compare
 from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -319,24 +320,25 @@ def test_readings_and_causes_are_marked_listed_and_counted():
     for r in with_reading.itertuples():
         note = f"† reproduced under the reading “{html.escape(r.reading, quote=False)}”"
         assert note in page
-    score = scoreboard(cmp)
-    rows = score[score["verdict"].eq("differs")].set_index("which")["count"]
-    assert rows.sum() == len(cmp[cmp["verdict"].eq("differs")])
-    assert rows["a named reading reproduces the print"] == \
-        cmp[cmp["verdict"].eq("differs")]["reading"].fillna("").ne("").sum()
-    assert rows["unexplained"] == cmp["explained"].eq("no").sum()
+    score = scoreboard(cmp).set_index("class")["count"]
+    compared = cmp["verdict"].isin(["reproduced", "differs", "erratum"])
+    assert sum(score[k] for k in compare.CLASSES) == compared.sum()
+    for k in compare.CLASSES:
+        assert score[k] == cmp.loc[compared, "class"].eq(k).sum(), k
+    assert score["strict"] == sum(score[k] for k in compare.STRICT)
+    assert score["lenient"] == sum(score[k] for k in compare.LENIENT)
     sentence = scoreboard_sentence(cmp)
-    compared = cmp["verdict"].isin(["reproduced", "differs", "erratum"]).sum()
-    ok = compared - rows["unexplained"]
-    assert f"{ok} of {compared} compared numbers" in sentence
+    s = compare.shares(cmp)
+    assert f"strict {100 * s['strict_share']:.1f} % ({s['strict']} of {compared.sum()})" in sentence
+    assert f"lenient {100 * s['lenient_share']:.1f} % ({s['lenient']})" in sentence
 
 
-def test_scoreboard_without_reading_columns_counts_verdicts():
+def test_scoreboard_without_evidence_columns_counts_differing_rows_unexplained():
     cmp = pd.DataFrame({"id": ["a", "b", "c"], "verdict": ["reproduced", "differs", "not-printed"]})
-    score = scoreboard(cmp).set_index("verdict")
-    assert score.loc["differs", "count"] == 1 and score.loc["reproduced", "share of compared"] \
+    score = scoreboard(cmp).set_index("class")
+    assert score.loc["unexplained", "count"] == 1 and score.loc["reproduced", "share of compared"] \
         == "50.0 %" and score.loc["not-printed", "share of compared"] == ""
-    assert "explained" not in scoreboard_sentence(cmp)
+    assert "strict 50.0 % (1 of 2), lenient 50.0 % (1)" in scoreboard_sentence(cmp)
 
 
 # --- Claims -------------------------------------------------------------------------------

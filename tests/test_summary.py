@@ -28,3 +28,17 @@ def test_tables_count_each_study_and_list_errata():
     assert chapter_table({"ch": df}).iloc[-1]["differs"] == 1
     e = errata({"ch": df})
     assert e.item.tolist() == ["A/x"] and e.entries.iloc[0] == "[2]"
+
+
+def test_readme_fidelity_block_matches_the_golden_csvs(tmp_path):
+    """README's Fidelity table and claim counts are generated, never typed: they must be
+    what chapters/fidelity.py makes from the golden comparison.csv and claims.csv."""
+    from pipeline.replication import summary
+    from pipeline.replication.chapter import ROOT
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    a = readme.index(summary.FIDELITY_BEGIN)
+    b = readme.index(summary.FIDELITY_END) + len(summary.FIDELITY_END)
+    reports = summary.golden_reports(ROOT / "tests/golden", tmp_path)
+    assert readme[a:b] == summary.fidelity_from_reports(reports)
+    # and no other hand-typed count of claims or shares survives elsewhere in README
+    assert "98.5 %" not in readme and "16 hold" not in readme

@@ -33,9 +33,9 @@ ROOT = Path(__file__).resolve().parents[2]
 GRID_LEGEND = ("Every printed gain, matrix and table in the thesis's layout. Each cell: "
                "**printed | ours** (ours at the printed scale, two digits finer). Green: "
                "reproduced; amber: erratum (the print contradicts itself); red: differs; grey: "
-               "not compared. **†**: a named reading reproduces the print; **‡**: the note "
-               "states the cause (both listed under the grid). Hover over a cell for |diff|, "
-               "tolerance and note.")
+               "not compared. **†**: a named reading reproduces the print; **‡**: a computation "
+               "shows the cause (both listed under the grid). Hover over a cell for |diff|, "
+               "tolerance, class and note.")
 __all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts"]
 
 

@@ -541,9 +541,8 @@ class Ledger:
                 continue
             if c.get("by") == "second print":
                 other = self.entries.get(c.get("item", ""))
-                if other is None:
-                    raise DataError(self.printed_file, f"{entry['id']}.confirmations",
-                                    f"no printed item {c.get('item')!r}")
+                if other is None:       # the second print is not in this ledger: unconfirmed
+                    continue
                 a, b = (int(k) - 1 for k in c["index"])
                 text = other["printed"][a][b] if isinstance(other["printed"][a], list) \
                     else other["printed"][b]

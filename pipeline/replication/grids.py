@@ -224,8 +224,8 @@ def _explained(r):
 
 
 def _mark(r):
-    """``†`` a named reading reproduces this differing print, ``‡`` its note states the
-    cause, ``""`` otherwise."""
+    """``†`` a named reading reproduces this differing print, ``‡`` a strict class without
+    a reading (a cause shown by a computation), ``""`` otherwise."""
     if not r:
         return ""
     if _reading(r):
@@ -252,7 +252,9 @@ def _cell_title(cell):
     if reading:
         parts.append(f"reproduced under the reading {reading[0]!r}"
                      + (f" ({fmt(reading[1])})" if not blank(reading[1]) else ""))
-    if _explained(r):
+    if not blank(r.get("class")):
+        parts.append(f"class: {r['class']}")
+    elif _explained(r):
         parts.append("explained")
     if not blank(r.get("note")):
         parts.append(str(r["note"]))

@@ -148,7 +148,8 @@ def upfc_deltaE_damps_best(d):
     """Of the four switched UPFC loops, δE's, read two ways, the verdict on the stricter:
     (a) the best damped — no worse than the best of the others in Ts and in J; (b) the
     largest improvement by switching — J reduction relative to its own K1 no smaller than
-    any other input's."""
+    any other input's. Holds if (a) and (b) hold; otherwise the verdict of the one that
+    fails."""
     df, link = d.table("performance", PERF4), d.link("performance")
     runs = {inp: _row(df, link, study="upfc", run=f"{inp}/switch") for inp in _upfc_inputs(df)}
     checks = [_best_of(m, {inp: _measure(r, m) for inp, r in runs.items()}, "deltaE")
