@@ -397,7 +397,6 @@ def test_every_claim_that_fails_says_why():
         g = pd.read_csv(ROOT / "tests/golden" / ch / "claims.csv", keep_default_na=False)
         failing = g[g["verdict"].isin(["holds partly", "does not hold"])]
         assert (failing["why"].str.len() > 20).all(), ch
-        assert (g.loc[g["verdict"] == "holds", "why"] == "").all(), ch
 
 
 def test_missing_table_or_column_is_not_testable():

@@ -53,7 +53,8 @@ def test_a_note_cannot_flip_a_class():
     flipped = t.assign(note="reading (zero free parameters): explained")
     assert (compare.classify(flipped)["class"] == t["class"]).all()
     for ch in ("chapter4", "chapter5", "chapter6", "chapter7"):
-        g = pd.read_csv(ROOT / "tests/golden" / ch / "comparison.csv")
+        g = pd.read_csv(ROOT / "tests/golden" / ch / "comparison.csv", keep_default_na=False)
+        assert (compare.classify(g)["class"] == g["class"]).all(), ch    # recomputable
         assert (compare.classify(g.assign(note=""))["class"] == g["class"]).all(), ch
         assert (compare.classify(g.assign(note="cause: stated"))["class"] == g["class"]).all()
 
@@ -151,3 +152,61 @@ def test_golden_comparison_keeps_the_rules(chapter):
     assert (rep.abs_diff <= rep.tolerance * (1 + 1e-9)).all()
     assert (df[df.verdict == "differs"].note.fillna("") != "").all()
     assert set(df.verdict) <= set(compare.VERDICTS)
+
+
+# The rows issue 21 names, in the class their evidence supports (the golden comparison).
+RECLASSIFIED = {
+    "chapter4": {"unexplained": ["4.2/F1[2]", "4.2/F1[3]", "4.2/F2[2]", "4.2/K2[2]",
+                                 "4.2/S_dd[2,2]", "4.2/S_dw[2,2]", "T4.8/switch/Ts",
+                                 "T4.9/switch/J"],
+                 "inconsistent": [f"4.3/S/deltaB[{i},{j}]" for i in range(1, 5)
+                                  for j in range(1, 5) if (i, j) != (4, 4)],
+                 "in-sample fit": ["4.3/deltaB/K1[2]", "4.3/deltaB/K1[3]", "4.3/deltaB/K2[1]",
+                                   "4.3/deltaB/K2[2]"],
+                 "reading": ["4.3/mE/K1[2]", "4.3/mB/K1[1]", "4.3/S/mB[1,2]", "4.2/F1[1]",
+                             "4.2/K2[1]", "4.3/deltaE/K2[2]"],
+                 "erratum": ["4.2/K2[4]", "4.5/Kbeta[1,4]"]},
+    "chapter5": {"unexplained": ["5.2/KdeltaE[1]", "5.2/KdeltaE[2]", "5.2/KdeltaE[3]",
+                                 "5.2/KdeltaE[4]", "L/mE[2]", "L/deltaE[2]",
+                                 "T5.5/Switch PSS+mB / PSS+deltaB/Mp",
+                                 "T5.5/Switch PSS+mB / PSS+deltaB/J",
+                                 "T5.5/Switch PSS+mE / PSS+deltaE/Ts",
+                                 "T5.5/Switch PSS+mE / PSS+deltaE/J",
+                                 "T5.5/Switch PSS+mB / PSS+mE/J",
+                                 "T5.5/Switch PSS+deltaB / PSS+deltaE/Mp",
+                                 "T5.5/Switch PSS+deltaB / PSS+deltaE/J"],
+                 "erratum": ["S/I.i/C[1,2]"], "reading": ["L/mB[2]", "S/I.i/A[2,2]"]},
+    "chapter6": {"unexplained": ["S1/deltaB[2,2]"],
+                 "erratum": ["S2/deltaB[3,2]", "S2/mE[1,2]", "S2/mE[2,2]", "S5/mB[2,3]",
+                             "S5/deltaE[1,1]"]},
+    "chapter7": {"unexplained": [f"S_dd/caseI[{i},{j}]" for i in range(1, 5)
+                                 for j in range(1, 5)] + ["S_dw/caseI[1,1]", "S_dw/caseI[2,2]"],
+                 "in-sample fit": ["S_dd/caseII[2,2]", "S_dd/caseIII[1,1]", "S_dw/caseIII[1,2]"],
+                 "cause shown": ["S_dw/caseI[1,2]"],
+                 "reading": ["S_dd/caseII[1,2]", "7.2/multistage/light[1]"]},
+}
+
+
+@pytest.mark.parametrize("chapter", sorted(RECLASSIFIED))
+def test_reclassified_rows_are_in_the_class_their_evidence_supports(chapter):
+    g = pd.read_csv(ROOT / "tests/golden" / chapter / "comparison.csv",
+                    keep_default_na=False).set_index("id")
+    for cls, ids in RECLASSIFIED[chapter].items():
+        for i in ids:
+            assert g.loc[i, "class"] == cls, (i, g.loc[i, "class"], g.loc[i, "evidence"])
+    # the fixed-step run is nowhere a reading; no unexplained row counts as explained
+    assert not g["reading"].str.contains("fixed-step").any()
+    assert (g.loc[g["class"] == "unexplained", "explained"] == "no").all()
+
+
+def test_every_reading_in_the_goldens_is_the_declared_one_for_its_item():
+    import tomllib
+    for ch in ("chapter4", "chapter5", "chapter6", "chapter7"):
+        data = tomllib.loads((ROOT / "data/thesis" / f"{ch}.toml").read_text(encoding="utf-8"))
+        ledger = compare.Ledger(ch, data)
+        g = pd.read_csv(ROOT / "tests/golden" / ch / "comparison.csv", keep_default_na=False)
+        for r in g[g["reading"] != ""].itertuples():
+            if r.reading == compare.TRUNCATED:
+                continue
+            d = ledger.declared_reading(compare.item_of(r.id))
+            assert d is not None and d["label"] == r.reading, r.id

@@ -82,6 +82,7 @@ def _row_view(rec, prefix, base, brief):
             "where": Markup(render_inline(shown_where)), "full_where": where,
             "test": _test_html(test) if test and not brief else "",
             "ours": Markup(render_inline(shown_ours)), "full_ours": ours, "verdict": verdict,
+            "why": "" if blank(rec.get("why")) else str(rec["why"]),
             "evidence": Markup(render_inline(evidence))}
 
 
@@ -108,8 +109,9 @@ def claims_markdown(claims, prefix="", base=None):
     for rec in claims.to_dict("records"):
         claim, where, _, ours, verdict, evidence = _cells(rec, prefix, base)
         text = claim + (f" ({where})" if where else "")
+        why = "" if blank(rec.get("why")) else f" — {rec['why']}"
         lines.append("| " + " | ".join(s.replace("|", "\\|").replace("\n", " ") for s in
-                                       (text, ours, f"**{verdict}**", evidence)) + " |")
+                                       (text, ours, f"**{verdict}**{why}", evidence)) + " |")
     return lines
 
 
