@@ -117,9 +117,11 @@ def row(id, location, quantity, printed=None, ours=None, factor=1.0, note="",
     erratum : str, optional
         Evidence that the print is inconsistent here; a mismatch then gets ``erratum``.
     readings : sequence of (str, float)
-        Values computed another way (label, value), tried in order when ours differs; the
-        first that reproduces the print names the row's ``reading``. Truncation of ours is
-        tried first.
+        Values computed another way (label, value), tried when ours differs; every one
+        that reproduces the print is recorded. A standalone row names the first as its
+        ``reading``; in a :class:`Ledger` only the reading declared for the row's item
+        counts (:meth:`Ledger.table`), the others stay in the note of what was tried.
+        Truncation of ours is tried first.
     """
     rec = dict.fromkeys(COLUMNS, "")
     rec.update(id=id, location=location, quantity=quantity, note=note, reading_value=np.nan)
@@ -148,7 +150,8 @@ def row(id, location, quantity, printed=None, ours=None, factor=1.0, note="",
 
 
 def _try_readings(rec, printed, ours, factor, readings):
-    """Name the first reading that reproduces a differing print; keep what was tried."""
+    """Record every reading that reproduces a differing print (``_fits``) and what was tried
+    (``_tried``); name the first provisionally (a :class:`Ledger` decides)."""
     value, tol = parse_printed(printed)
     value, tol = value * factor, tol * factor
     tried = [(TRUNCATED, ours)] + [(label, float(v)) for label, v in readings]
