@@ -26,16 +26,16 @@ from pipeline.io.values import read_toml
 from pipeline.runtime.outputs import OutputDir, writer
 from pipeline.replication.grids import side_by_side
 from pipeline.replication.report import ThesisReport
-from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence
+from pipeline.replication.scoreboard import scoreboard, scoreboard_sentence, share_text
 from pipeline.study import switching_events
 
 ROOT = Path(__file__).resolve().parents[2]
 GRID_LEGEND = ("Every printed gain, matrix and table in the thesis's layout. Each cell: "
                "**printed | ours** (ours at the printed scale, two digits finer). Green: "
                "reproduced; amber: erratum (the print contradicts itself); red: differs; grey: "
-               "not compared. **†**: a named reading reproduces the print; **‡**: the note "
-               "states the cause (both listed under the grid). Hover over a cell for |diff|, "
-               "tolerance and note.")
+               "not compared. **†**: a named reading reproduces the print; **‡**: a computation "
+               "shows the cause (both listed under the grid). Hover over a cell for |diff|, "
+               "tolerance, class and note.")
 __all__ = ["ChapterRun", "RunOptions", "OPTIONS", "ROOT", "CSV_FLOAT", "switching_counts"]
 
 
@@ -168,9 +168,10 @@ class ChapterRun:
         front.claims(found)
         front.section("Scoreboard")
         front.text(scoreboard_sentence(cmp) + " Every row: [comparison.csv](comparison.csv).")
-        front.table(scoreboard(cmp), "Printed numbers by verdict; a differing number is "
-                    "explained when a named reading reproduces the print or its note states "
-                    "the cause", "verdict")
+        front.table(scoreboard(cmp), "Compared printed numbers by class (decided by code "
+                    "from the recorded evidence, never by a note: "
+                    "`pipeline.replication.compare.row_class`), the strict and lenient totals, "
+                    "then the numbers not compared", verdict_column="")
         front.section("Printed against ours")
         front.grids(side_by_side(self.printed, cmp), GRID_LEGEND)
         report.blocks[:0] = front.blocks
@@ -179,7 +180,8 @@ class ChapterRun:
         self.artifacts.write(self.out, self.name)
         counts = ", ".join(f"{r.verdict} {r.count}"
                            for r in compare.scoreboard(cmp).itertuples())
-        print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}); "
+        print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}; "
+              f"{share_text(cmp)}); "
               f"outputs in {self.out.target}")
         return cmp
 
