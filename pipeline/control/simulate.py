@@ -42,6 +42,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
+from pipeline.control import accuracy
 from pipeline.control import simulate_kernel as kernel
 from pipeline.errors import SimulationError
 from pipeline.control.simulate_kernel import (BLOCK, DEAD_BAND, DIP_LEVEL, DIRECTION_TOL, LIVE, MAX_EIGVEC_COND,
@@ -99,9 +100,13 @@ class ModePiece:
     x0: np.ndarray
     J: float
     A: np.ndarray
+    accuracy: object = None   # pipeline.control.accuracy.Accuracy of J and of the end state
+    route: str = "vanloan"    # "stepped": J, the end state and states() by the stepped route
 
     def states(self, t):
         """States at the sorted times ``t`` (within the piece): shape ``(len(t), n)``."""
+        if self.route == "stepped":
+            return accuracy.propagate_stepped(self.A, self.x0, np.asarray(t, float) - self.t0)
         return _propagate_on(self.A, self.x0, np.asarray(t, float) - self.t0)
 
     def sigma(self, t):
@@ -192,6 +197,20 @@ class Run:
     @property
     def J(self):
         return float(sum(p.J for p in self.pieces))
+
+    @property
+    def accuracy(self):
+        """Estimated relative error of J and of the states, and the routes used
+        (:class:`pipeline.control.accuracy.Accuracy`; ``.flagged`` above its threshold)."""
+        return accuracy.run_accuracy(self.pieces)
+
+    @property
+    def rel_error_estimate(self):
+        return self.accuracy.rel_error_estimate
+
+    @property
+    def route(self):
+        return self.accuracy.route
 
     def segments(self):
         """``(kind, start, end)`` with consecutive pieces of one kind merged.
@@ -483,9 +502,13 @@ def _dip_candidates(fa, dfa, fb, dfb, h):
 def simulate_linear(A, C, x0, t_end, label=""):
     """One closed loop ``dx/dt = A x`` from ``x0`` on ``[0, t_end]`` (exact)."""
     A, C, x0 = np.asarray(A, float), np.atleast_2d(C), np.asarray(x0, float)
-    W, _ = output_energy_matrix(A, C.T @ C, t_end)
-    piece = ModePiece(MODE1, 0.0, t_end, x0, float(x0 @ W @ x0), A)
-    return Run([piece], t_end, C, label)
+    Q = C.T @ C
+    W, Phi = output_energy_matrix(A, Q, t_end)
+    J, _, acc = accuracy.assess_energy(A, Q, t_end, x0, W, Phi, energy=output_energy_matrix)
+    piece = ModePiece(MODE1, 0.0, t_end, x0, J, A, acc, acc.route)
+    run = Run([piece], t_end, C, label)
+    accuracy.check_run(run)
+    return run
 
 
 def _check_engine(engine):
@@ -548,7 +571,9 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
             raise SimulationError(f"more than {max_events} switching events before "
                                   f"t = {run.t:.6g} s (of {t_end:g} s); raise max_events")
         kind = run.slide(t_end) if kind == SLIDING else run.follow_mode(kind, t_end)
-    return Run(run.pieces, t_end, run.C, label, engine)
+    out = Run(run.pieces, t_end, run.C, label, engine)
+    accuracy.check_run(out)
+    return out
 
 
 class _Switching:
@@ -571,8 +596,8 @@ class _Switching:
                          MODE2: _Scanner(A2, S, engine, self.w)}
         self.A_of = {MODE1: A1, MODE2: A2}
         self.SA1, self.SA2 = S @ A1, S @ A2
-        self.energy = kernel.output_energy_matrix if engine == "compiled" \
-            else output_energy_matrix
+        self.energy = accuracy.EnergyRoute(kernel.output_energy_matrix if engine == "compiled"
+                                           else output_energy_matrix)
         self.push_scale = PUSH_TOL * (np.abs(S).max() * max(np.abs(A1[:m, :m]).max(),
                                                             np.abs(A2[:m, :m]).max()) + TINY)
         self.pieces, self.t, self.tried = [], 0.0, set()
@@ -615,10 +640,10 @@ class _Switching:
         tau = self.scanners[kind].first_exit(self.x, side, t_end - self.t)
         t1 = t_end if tau is None else self.t + tau
         if t1 - self.t > MIN_PIECE * max(1.0, self.t):  # a zero-length mode (grazing): none
-            W, Phi = self.energy(A, self.Q, t1 - self.t)
-            self.pieces.append(ModePiece(kind, self.t, t1, self.x,
-                                         float(self.x @ W @ self.x), A))
-            self.x, self.t, self.tried = Phi @ self.x, t1, set()
+            self.energy(A, self.Q, t1 - self.t)
+            J, x1, acc = self.energy.finish(self.x)   # the default route, or where it is not
+            self.pieces.append(ModePiece(kind, self.t, t1, self.x, J, A, acc, acc.route))
+            self.x, self.t, self.tried = x1, t1, set()  # accurate the stepped one (accuracy)
         else:
             self.tried.add(kind)    # its motion leaves its region at once: not this mode here
         return kind if tau is None else self.after_surface(kind)

@@ -1,0 +1,265 @@
+"""How accurate the "exact" simulator's numbers are, and a route that stays accurate (issue 26).
+
+"Exact" in :mod:`pipeline.control.simulate` means: no time discretization (each mode is
+``e^{Aτ}x`` and its output energy Van Loan's integral), not "correct to every printed digit".
+In floating point the default route — Van Loan's block exponential on ``τ/2^k`` followed by k
+doublings ``W ← W + ΦᵀWΦ``, ``Φ ← Φ²`` (:func:`pipeline.control.simulate.output_energy_matrix`) —
+loses accuracy when the loop is strongly non-normal: squaring ``Φ(t)`` into ``Φ(2t)`` commits
+an error of about ``eps·‖Φ(t)‖²``, which is enormous relative to ``‖Φ(2t)‖`` when ``e^{At}``
+has a large transient hump (high-gain loops, near-Jordan structure). Measured on the cases of
+``tests/data/accuracy_cases.npz``: the J of a rotated 8-state Jordan-like block comes out
+2.6e24 times too large; high-gain LQR loops lose 6 to 10 digits.
+
+What this module adds, per mode piece (and per single-loop run):
+
+* **An a-priori screen** ``G = eps · cond(V) · ‖A‖₁ τ`` (V: eigenvectors). Where
+  ``G ≤ CHECK_GATE`` the loop is well conditioned: the default route stands and ``G`` is the
+  reported estimate (measured: it bounds the true error on every well-conditioned case;
+  the thesis loops are all here, so their values and cost do not change).
+* **Above the screen, a second, independent evaluation**: the *stepped* route — the matrix
+  balanced by an exact power-of-two diagonal similarity, Van Loan on a step ``τ/(3·2^m)``
+  (a different base of the scaling-and-squaring, so its rounding errors are independent of
+  the first route's), then the state stepped ``x ← Φ_h x`` and ``J += xᵀW_h x`` step by step,
+  with no squaring beyond the step. Fewer lossy squarings: it is the more accurate one, and it
+  is the value reported (``route = "stepped"``). Its error is estimated by a third
+  evaluation, the stepped route on ``τ/(5·2^m)`` (a third base):
+  ``ESTIMATE_SAFETY × |J_stepped3 − J_stepped5| / |J_stepped3|`` (and likewise for the state
+  at the piece end), at least ``ESTIMATE_SAFETY·n·eps``; ``inf`` from :data:`NO_DIGITS` on.
+  (Comparing with the default route instead overestimates by up to 1e6 where the stepped
+  route is much better than the default.)
+* **A flag**: an estimate above :data:`FLAG_THRESHOLD` marks the run (``Run.accuracy.flagged``;
+  :func:`warn_if_flagged` prints one line).
+* **No impossible numbers** (:func:`check_run`): a negative or non-finite J, a non-finite
+  state, a sliding share of the horizon or a Filippov weight outside [0, 1] raise
+  :class:`pipeline.errors.SimulationError` naming the run.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import matrix_balance
+
+from pipeline.errors import SimulationError
+
+__all__ = ["FLAG_THRESHOLD", "CHECK_GATE", "ESTIMATE_SAFETY", "ROUTES", "Accuracy",
+           "screen", "stepped_energy", "assess_energy", "EnergyRoute", "run_accuracy",
+           "check_run", "warn_if_flagged", "propagate_stepped"]
+
+EPS = np.finfo(float).eps
+FLAG_THRESHOLD = 1e-6     # a reported relative error estimate above this flags the run
+CHECK_GATE = 1e-7         # screen G below this: well conditioned, the default route stands
+ESTIMATE_SAFETY = 10.0    # × the two routes' difference: the stepped route's error is below it
+STEP_LEVELS = 6           # the stepped route takes 3·2^m steps, m ≤ this (≤ 192 steps)
+NO_DIGITS = 0.1           # an estimate this large: no digit is trusted, reported as inf
+ROUTES = ("vanloan", "stepped", "dop853", "ray")
+
+
+@dataclass(frozen=True)
+class Accuracy:
+    """The accuracy of one reported number (or of a whole run).
+
+    Attributes
+    ----------
+    rel_error_estimate : float
+        Estimated relative error of J.
+    state_error_estimate : float
+        Estimated relative error of the propagated state (piece end; the run: the worst).
+    route : str
+        Which route produced the value (:data:`ROUTES`; a run joins its pieces' with ``+``).
+    how : str
+        ``"screen"`` (a-priori, well conditioned), ``"two routes"`` (independent
+        evaluations compared) or ``"tolerance"`` (integrated sliding: the ODE tolerance).
+    screen : float
+        The a-priori screen G.
+    """
+
+    rel_error_estimate: float
+    state_error_estimate: float
+    route: str
+    how: str
+    screen: float = 0.0
+
+    @property
+    def flagged(self):
+        """The estimate exceeds :data:`FLAG_THRESHOLD` (or is not a number)."""
+        return not (max(self.rel_error_estimate, self.state_error_estimate) <= FLAG_THRESHOLD)
+
+    def describe(self):
+        return (f"J rel. error ≤ ~{self.rel_error_estimate:.1e} (route {self.route}, "
+                f"{self.how})" + (" FLAGGED" if self.flagged else ""))
+
+
+def condition(A):
+    """``cond(V)`` of A's eigenvectors (inf when defective to rounding)."""
+    try:
+        _, V = np.linalg.eig(A)
+        c = float(np.linalg.cond(V))
+    except np.linalg.LinAlgError:
+        return np.inf
+    return c if np.isfinite(c) else np.inf
+
+
+def screen(A, tau, cond=None):
+    """The a-priori screen ``G = eps · cond(V) · max(1, ‖A‖₁ τ)``."""
+    cond = condition(A) if cond is None else cond
+    return float(EPS * cond * max(1.0, np.abs(A).sum(axis=0).max() * tau))
+
+
+def _steps(A, tau, base=3):
+    norm = float(np.abs(A).sum(axis=1).max()) * tau
+    k = max(0, int(np.ceil(np.log2(norm)))) if norm > 1 else 0
+    return base * 2 ** min(k, STEP_LEVELS)
+
+
+def _balance(A):
+    """``Â = D⁻¹AD`` with D an exact power-of-two diagonal: returns Â and diag(D)."""
+    Ab, (s, _) = matrix_balance(A, permute=False, separate=True)
+    return Ab, s
+
+
+def stepped_energy(A, Q, tau, x0, energy, base=3):
+    """The stepped route: J and the state at τ from x0 (see the module's docstring)."""
+    Ab, s = _balance(np.asarray(A, float))
+    Qb = Q * s[:, None] * s[None, :]
+    steps = _steps(Ab, tau, base)
+    W, P = energy(np.ascontiguousarray(Ab), np.ascontiguousarray(Qb), tau / steps)
+    x = x0 / s
+    J = 0.0
+    for _ in range(steps):
+        J += float(x @ W @ x)
+        x = P @ x
+    return J, x * s
+
+
+def propagate_stepped(A, x0, offsets):
+    """``e^{Aτ}x0`` at sorted offsets, in balanced coordinates, one matrix-vector product
+    per uniform step (no doubling): the states of a piece on the stepped route."""
+    from scipy.linalg import expm
+    offsets = np.asarray(offsets, float)
+    Ab, s = _balance(np.asarray(A, float))
+    X = np.empty((offsets.size, x0.size))
+    x, last, cache = x0 / s, 0.0, {}
+    for i, tau in enumerate(offsets):
+        h = tau - last
+        if h != 0.0:
+            key = round(h, 15)
+            if key not in cache:
+                cache = {key: expm(Ab * h)} if len(cache) > 8 else {**cache, key: expm(Ab * h)}
+            x = cache[key] @ x
+        X[i], last = x * s, tau
+    return X
+
+
+def _estimate(difference, n):
+    """The stepped route's relative error from the two routes' relative difference: × the
+    safety factor, at least n·eps (rounding of the value itself); inf once it reaches
+    NO_DIGITS (then neither route has a correct digit and the difference says nothing)."""
+    e = max(ESTIMATE_SAFETY * difference, ESTIMATE_SAFETY * n * EPS)
+    return e if e < NO_DIGITS else np.inf
+
+
+def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None):
+    """Accuracy of ``J = x0ᵀWx0`` and ``Φx0`` from the default route; where the screen fails,
+    the stepped route's values. Returns ``(J, x1, Accuracy)``."""
+    J = float(x0 @ W @ x0)
+    x1 = Phi @ x0
+    G = screen(A, tau, cond)
+    if G <= CHECK_GATE:
+        return J, x1, Accuracy(G, G, "vanloan", "screen", G)
+    J2, x2 = stepped_energy(A, Q, tau, x0, energy)
+    J3, x3 = stepped_energy(A, Q, tau, x0, energy, base=5)
+    scale_J = max(abs(J2), np.finfo(float).tiny)
+    scale_x = max(float(np.linalg.norm(x2)), np.finfo(float).tiny)
+    eJ = _estimate(abs(J3 - J2) / scale_J, x0.size)
+    ex = _estimate(float(np.linalg.norm(x3 - x2)) / scale_x, x0.size)
+    if not (np.isfinite(J2) and np.all(np.isfinite(x2))):
+        return J, x1, Accuracy(np.inf, np.inf, "vanloan", "two routes", G)
+    return J2, x2, Accuracy(eJ, ex, "stepped", "two routes", G)
+
+
+class EnergyRoute:
+    """A drop-in for ``output_energy_matrix`` in the switched loop that also assesses each
+    piece: ``W, Φ = route(A, Q, τ)`` then ``route.finish(x)`` gives ``(J, x1)``.
+
+    The cheap screen is computed once per mode matrix; only pieces of modes that fail it
+    pay for the second evaluation.
+    """
+
+    def __init__(self, energy):
+        self.energy = energy
+        self._cond = {}
+        self.log = []
+        self._pending = None
+
+    def cond(self, A):
+        key = id(A)
+        if key not in self._cond:
+            self._cond[key] = (A, condition(A))     # keep A alive: the id stays its own
+        return self._cond[key][1]
+
+    def __call__(self, A, Q, tau):
+        W, Phi = self.energy(A, Q, tau)
+        self._pending = (A, Q, tau, W, Phi)
+        return W, Phi
+
+    def finish(self, x):
+        """``(J, x1)`` of the last call from x, on the route the assessment chose."""
+        A, Q, tau, W, Phi = self._pending
+        J, x1, acc = assess_energy(A, Q, tau, x, W, Phi, self.cond(A), self.energy)
+        self.log.append(acc)
+        return J, x1, acc
+
+
+SLIDING_ESTIMATE = 1e-8   # integrated sliding: relative error of J, by its rtol (1e-11) × 1e3
+
+
+def run_accuracy(pieces):
+    """The run's Accuracy from its pieces' (J-weighted; the state: the worst)."""
+    total = sum(abs(p.J) for p in pieces) or 1.0
+    eJ, ex, routes, hows = 0.0, 0.0, [], []
+    for p in pieces:
+        acc = getattr(p, "accuracy", None)
+        if acc is None:                       # sliding: the integrator's tolerance
+            acc = Accuracy(SLIDING_ESTIMATE, SLIDING_ESTIMATE,
+                           "ray" if hasattr(p, "direction") else "dop853", "tolerance")
+        eJ += abs(p.J) * acc.rel_error_estimate / total
+        ex = max(ex, acc.state_error_estimate)
+        if acc.route not in routes:
+            routes.append(acc.route)
+        if acc.how not in hows:
+            hows.append(acc.how)
+    G = max([getattr(getattr(p, "accuracy", None), "screen", 0.0) for p in pieces] or [0.0])
+    return Accuracy(float(eJ), float(ex), "+".join(routes), ", ".join(hows), G)
+
+
+def check_run(run):
+    """Raise SimulationError naming the run for an impossible number in it."""
+    name = f"run {run.label!r}" if run.label else "a run"
+    J = run.J
+    if not np.isfinite(J):
+        raise SimulationError(f"{name}: J = {J} is not finite")
+    if J < 0.0:
+        raise SimulationError(f"{name}: J = {J:.6g} < 0, impossible for ∫ y² dt "
+                              f"(the propagation lost its accuracy)")
+    for p in run.pieces:
+        if not (np.isfinite(p.J) and np.all(np.isfinite(p.x0))):
+            raise SimulationError(f"{name}: a non-finite state or J on [{p.t0:.6g}, "
+                                  f"{p.t1:.6g}] s")
+        gamma = getattr(getattr(p, "direction", None), "gamma", None)
+        if gamma is not None and not 0.0 <= gamma <= 1.0:
+            raise SimulationError(f"{name}: Filippov weight {gamma:.6g} outside [0, 1]")
+    if run.t_end > 0:
+        share = sum(b - a for a, b in run.sliding_intervals) / run.t_end
+        if not 0.0 <= share <= 1.0 + 1e-12:
+            raise SimulationError(f"{name}: sliding share {share:.6g} outside [0, 1]")
+
+
+def warn_if_flagged(run, stream=None):
+    """One line on stderr when the run's estimate exceeds the threshold; True if flagged."""
+    acc = run.accuracy
+    if acc.flagged:
+        print(f"accuracy: {run.label or 'run'}: {acc.describe()} > {FLAG_THRESHOLD:g}",
+              file=stream or sys.stderr)
+    return acc.flagged

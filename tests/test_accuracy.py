@@ -1,0 +1,103 @@
+"""Error estimates of the exact simulator against 50-digit references (issue 26).
+
+The cases and references are ``tests/data/accuracy_cases.npz``, made once by
+``tests/data/make_accuracy_cases.py`` (mpmath, 50 digits): high-gain LQR loops (R = 1 … 1e-8,
+2–30 states), Jordan-like blocks (plain and rotated), the rebuilt 60-state study and an
+80-state one.
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.control import accuracy
+from pipeline.errors import SimulationError
+from pipeline.control.simulate import ModePiece, Run, simulate_linear, simulate_switched
+
+DATA = np.load(Path(__file__).parent / "data" / "accuracy_cases.npz")
+# flagged although the true error is below the threshold: the estimate is within a factor
+# 100 above it there (an estimate, not the error itself)
+NEAR_THRESHOLD = {"lqr n=30 R=0.01", "lqr n=30 R=0.0001", "jordan n=4 a=10000",
+                  "jordan n=8 a=100"}
+
+
+def _cases():
+    for i, name in enumerate(DATA["name"]):
+        n = int(DATA["n"][i])
+        yield (str(name), DATA["A"][i][:n, :n], DATA["C"][i][:n][None, :], DATA["x0"][i][:n],
+               float(DATA["T"][i]), float(DATA["J_ref"][i]))
+
+
+@pytest.fixture(scope="module")
+def results():
+    out = {}
+    for name, A, C, x0, T, J_ref in _cases():
+        run = simulate_linear(A, C, x0, T, label=name)
+        out[name] = (abs(run.J / J_ref - 1.0), run.accuracy)
+    return out
+
+
+def test_estimate_bounds_true_error_on_every_case(results):
+    under = {k: (e, a.rel_error_estimate) for k, (e, a) in results.items()
+             if not a.rel_error_estimate >= e}
+    assert not under
+
+
+def test_flagged_set_is_the_cases_above_the_threshold(results):
+    above = {k for k, (e, a) in results.items() if e > accuracy.FLAG_THRESHOLD}
+    flagged = {k for k, (e, a) in results.items() if a.flagged}
+    assert above <= flagged                                   # nothing wrong goes unflagged
+    assert flagged - above == NEAR_THRESHOLD
+    for k in NEAR_THRESHOLD:                                  # and those only just
+        assert results[k][1].rel_error_estimate < 100 * accuracy.FLAG_THRESHOLD
+
+
+def test_families_span_the_regimes(results):
+    errors = [e for e, _ in results.values()]
+    assert min(errors) < 1e-14 and max(errors) > 1e-3
+    assert {a.route for _, a in results.values()} == {"vanloan", "stepped"}
+
+
+def test_study60_is_improved_and_flagged(results):
+    err, acc = results["study60"]
+    assert acc.route == "stepped" and acc.flagged
+    assert err < 2e-6 < acc.rel_error_estimate              # the default route: 1e-4
+
+
+def test_default_route_unchanged_where_well_conditioned():
+    A = np.array([[0.0, 1.0], [-2.0, -0.5]])
+    run = simulate_linear(A, np.array([[1.0, 0.0]]), np.array([1.0, 0.0]), 10.0)
+    assert run.route == "vanloan" and run.accuracy.how == "screen"
+    assert run.rel_error_estimate < 1e-12 and not run.accuracy.flagged
+
+
+def test_switched_run_carries_accuracy():
+    A1 = np.array([[0.0, 1.0], [-2.0, -0.5]])
+    A2 = np.array([[0.0, 1.0], [-1.0, -2.0]])
+    S = np.array([[1.0, 0.0], [0.0, -1.0]])
+    run = simulate_switched(A1, A2, S, np.array([[1.0, 0.0]]), np.array([1.0, 0.3]), 5.0)
+    acc = run.accuracy
+    assert 0 < acc.rel_error_estimate < accuracy.FLAG_THRESHOLD and not acc.flagged
+    assert all(p.accuracy is not None for p in run.pieces if isinstance(p, ModePiece))
+
+
+def _run_with(J, x0=(1.0, 0.0)):
+    A = -np.eye(2)
+    return Run([ModePiece(1, 0.0, 1.0, np.array(x0), J, A)], 1.0, np.array([[1.0, 0.0]]),
+               label="loop/exp")
+
+
+@pytest.mark.parametrize("J, x0, what", [(-0.033, (1.0, 0.0), "< 0"),
+                                         (np.nan, (1.0, 0.0), "not finite"),
+                                         (1.0, (np.inf, 0.0), "non-finite")])
+def test_impossible_numbers_raise_naming_the_run(J, x0, what):
+    with pytest.raises(SimulationError, match=f"'loop/exp'.*{what}"):
+        accuracy.check_run(_run_with(J, x0))
+
+
+def test_flag_prints_one_line(capsys):
+    name, A, C, x0, T, _ = next(c for c in _cases() if c[0] == "study60")
+    run = simulate_linear(A, C, x0, T, label=name)
+    assert accuracy.warn_if_flagged(run)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "study60" in err and "FLAGGED" in err
