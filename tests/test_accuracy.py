@@ -12,13 +12,15 @@ import pytest
 
 from pipeline.control import accuracy
 from pipeline.errors import SimulationError
-from pipeline.control.simulate import ModePiece, Run, simulate_linear, simulate_switched
+from pipeline.control.simulate import (ModePiece, Run, output_energy_matrix, simulate_linear,
+                                       simulate_switched)
 
 DATA = np.load(Path(__file__).parent / "data" / "accuracy_cases.npz")
-# flagged although the true error is below the threshold: the estimate is within a factor
-# 100 above it there (an estimate, not the error itself)
-NEAR_THRESHOLD = {"lqr n=30 R=0.01", "lqr n=30 R=0.0001", "jordan n=4 a=10000",
-                  "jordan n=8 a=100"}
+# The flag rule, exactly: a run is flagged if and only if its J estimate is above
+# accuracy.FLAG_THRESHOLD (1e-6) or not a number. Every case whose true error is above the
+# threshold is flagged (the estimate bounds the error); these are the cases flagged although
+# their true error is below it (the estimate within a factor 10 above the threshold):
+NEAR_THRESHOLD = {"lqr n=30 R=0.0001"}
 
 
 def _cases():
@@ -31,37 +33,60 @@ def _cases():
 @pytest.fixture(scope="module")
 def results():
     out = {}
-    for name, A, C, x0, T, J_ref in _cases():
+    for i, (name, A, C, x0, T, J_ref) in enumerate(_cases()):
         run = simulate_linear(A, C, x0, T, label=name)
-        out[name] = (abs(run.J / J_ref - 1.0), run.accuracy)
+        W, _ = output_energy_matrix(A, C.T @ C, T)
+        xr = DATA["xT_ref"][i][:x0.size]
+        x_err = np.linalg.norm(run.pieces[0].states([T])[0] - xr) / max(np.linalg.norm(xr),
+                                                                          1e-300)
+        out[name] = (abs(run.J / J_ref - 1.0), run.accuracy,
+                     abs(float(x0 @ W @ x0) / J_ref - 1.0), x_err)
     return out
 
 
 def test_estimate_bounds_true_error_on_every_case(results):
-    under = {k: (e, a.rel_error_estimate) for k, (e, a) in results.items()
-             if not a.rel_error_estimate >= e}
+    under = {k: (r[0], r[1].rel_error_estimate) for k, r in results.items()
+             if not r[1].rel_error_estimate >= r[0]}
     assert not under
 
 
+def test_state_estimate_bounds_the_state_error_on_every_case(results):
+    under = {k: (r[3], r[1].state_error_estimate) for k, r in results.items()
+             if not r[1].state_error_estimate >= r[3]}
+    assert not under
+
+
+def test_reported_value_never_worse_than_the_default(results):
+    """Where the default route is accurate it is kept (plain Jordan blocks: the balanced
+    stepped routes are the worse ones there); the stepped value is reported only where it
+    is the closer one."""
+    worse = {k: (r[0], r[2]) for k, r in results.items() if r[0] > r[2] * (1 + 1e-9) + 1e-15}
+    assert not worse
+    for k in ("jordan n=4 a=100", "jordan n=8 a=100", "jordan n=4 a=10000"):
+        assert results[k][1].route == "vanloan"
+
+
 def test_flagged_set_is_the_cases_above_the_threshold(results):
-    above = {k for k, (e, a) in results.items() if e > accuracy.FLAG_THRESHOLD}
-    flagged = {k for k, (e, a) in results.items() if a.flagged}
+    for k, r in results.items():                              # the rule
+        assert r[1].flagged == (not r[1].rel_error_estimate <= accuracy.FLAG_THRESHOLD)
+    above = {k for k, r in results.items() if r[0] > accuracy.FLAG_THRESHOLD}
+    flagged = {k for k, r in results.items() if r[1].flagged}
     assert above <= flagged                                   # nothing wrong goes unflagged
     assert flagged - above == NEAR_THRESHOLD
     for k in NEAR_THRESHOLD:                                  # and those only just
-        assert results[k][1].rel_error_estimate < 100 * accuracy.FLAG_THRESHOLD
+        assert results[k][1].rel_error_estimate < 10 * accuracy.FLAG_THRESHOLD
 
 
 def test_families_span_the_regimes(results):
-    errors = [e for e, _ in results.values()]
+    errors = [r[0] for r in results.values()]
     assert min(errors) < 1e-14 and max(errors) > 1e-3
-    assert {a.route for _, a in results.values()} == {"vanloan", "stepped"}
+    assert {r[1].route for r in results.values()} == {"vanloan", "stepped"}
 
 
 def test_study60_is_improved_and_flagged(results):
-    err, acc = results["study60"]
+    err, acc, err_default, _ = results["study60"]
     assert acc.route == "stepped" and acc.flagged
-    assert err < 2e-6 < acc.rel_error_estimate              # the default route: 1e-4
+    assert err < 2e-6 < acc.rel_error_estimate and err_default > 5e-5
 
 
 def test_default_route_unchanged_where_well_conditioned():

@@ -69,8 +69,8 @@ class Accuracy:
     route : str
         Which route produced the value (:data:`ROUTES`; a run joins its pieces' with ``+``).
     how : str
-        ``"screen"`` (a-priori, well conditioned), ``"two routes"`` (independent
-        evaluations compared) or ``"tolerance"`` (integrated sliding: the ODE tolerance).
+        ``"screen"`` (a-priori, well conditioned), ``"three routes"`` (independent
+        evaluations compared, :func:`assess_energy`) or ``"tolerance"`` (integrated sliding: the ODE tolerance).
     screen : float
         The a-priori screen G.
     """
@@ -83,8 +83,8 @@ class Accuracy:
 
     @property
     def flagged(self):
-        """The estimate exceeds :data:`FLAG_THRESHOLD` (or is not a number)."""
-        return not (max(self.rel_error_estimate, self.state_error_estimate) <= FLAG_THRESHOLD)
+        """J's estimate exceeds :data:`FLAG_THRESHOLD` (or is not a number): the rule, exactly."""
+        return not self.rel_error_estimate <= FLAG_THRESHOLD
 
     def describe(self):
         return (f"J rel. error ≤ ~{self.rel_error_estimate:.1e} (route {self.route}, "
@@ -133,50 +133,95 @@ def stepped_energy(A, Q, tau, x0, energy, base=3):
     return J, x * s
 
 
-def propagate_stepped(A, x0, offsets):
-    """``e^{Aτ}x0`` at sorted offsets, in balanced coordinates, one matrix-vector product
-    per uniform step (no doubling): the states of a piece on the stepped route."""
+def propagate_stepped(A, x0, offsets, tau):
+    """``e^{Aτ}x0`` at sorted offsets in a piece of length ``tau``, the stepped route's way:
+    in balanced coordinates, each gap between offsets crossed in equal sub-steps no longer
+    than the route's step ``τ/(3·2^m)``, one matrix-vector product per sub-step (no
+    squaring beyond the step): the states of a piece on the stepped route."""
     from scipy.linalg import expm
     offsets = np.asarray(offsets, float)
     Ab, s = _balance(np.asarray(A, float))
+    h_max = tau / _steps(Ab, tau) if tau > 0 else np.inf
     X = np.empty((offsets.size, x0.size))
     x, last, cache = x0 / s, 0.0, {}
-    for i, tau in enumerate(offsets):
-        h = tau - last
-        if h != 0.0:
-            key = round(h, 15)
+    for i, t in enumerate(offsets):
+        gap = t - last
+        if gap != 0.0:
+            m = max(1, int(np.ceil(gap / h_max * (1 - 1e-12))))
+            key = round(gap / m, 15)
             if key not in cache:
-                cache = {key: expm(Ab * h)} if len(cache) > 8 else {**cache, key: expm(Ab * h)}
-            x = cache[key] @ x
-        X[i], last = x * s, tau
+                if len(cache) > 8:
+                    cache = {}
+                cache[key] = expm(Ab * (gap / m))
+            for _ in range(m):
+                x = cache[key] @ x
+        X[i], last = x * s, t
     return X
 
 
-def _estimate(difference, n):
-    """The stepped route's relative error from the two routes' relative difference: × the
-    safety factor, at least n·eps (rounding of the value itself); inf once it reaches
-    NO_DIGITS (then neither route has a correct digit and the difference says nothing)."""
-    e = max(ESTIMATE_SAFETY * difference, ESTIMATE_SAFETY * n * EPS)
+def _estimate(difference, floor):
+    """A route's relative error from two routes' relative difference: × the safety factor,
+    at least ``floor`` (the rounding of one evaluation, ``ESTIMATE_SAFETY·n·eps·max(1,
+    ‖A‖₁τ)``: two evaluations may agree to better than either is right); inf once it reaches
+    NO_DIGITS (then no route has a correct digit and the difference says nothing)."""
+    e = max(ESTIMATE_SAFETY * difference, floor)
     return e if e < NO_DIGITS else np.inf
 
 
+def _rel(a, b):
+    """Relative difference of two values (scalars or vectors), inf if either is not finite."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return np.inf
+    return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(b)), np.finfo(float).tiny)
+
+
 def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None):
-    """Accuracy of ``J = x0ᵀWx0`` and ``Φx0`` from the default route; where the screen fails,
-    the stepped route's values. Returns ``(J, x1, Accuracy)``."""
+    """Accuracy of ``J = x0ᵀWx0`` and ``Φx0`` from the default route, and the value to report.
+
+    Returns ``(J, x1, Accuracy)``. Where the screen passes, the default route's values with
+    the screen as their estimate. Otherwise three evaluations — the default V, the stepped
+    route on ``τ/(3·2^m)`` (S3) and on ``τ/(5·2^m)`` (S5) — and the rule:
+
+    1. the pair of the three whose J agree best (smallest relative difference d) sets the
+       estimate ``e = ESTIMATE_SAFETY · d`` of its first member (V before S3 before S5);
+    2. if that member is V, V is reported. If it is S3, V is still reported when it is
+       within e of S3 (J and state) and its estimate ``e + |V − S3|/|S3|`` (the triangle
+       inequality) stays at or below :data:`FLAG_THRESHOLD` — an accurate default is kept
+       (plain Jordan blocks, where the balanced stepped routes are the worse ones), and a
+       value never moves by less than its stated accuracy; otherwise S3 is reported
+       (``route="stepped"``);
+    3. the state at the piece end is reported from the same route, its estimate from the
+       same pair's state difference.
+
+    ``energy`` is the ``(A, Q, τ) → (W, Φ)`` function of the default route (the simulator's
+    ``output_energy_matrix``, or its compiled twin).
+    """
     J = float(x0 @ W @ x0)
     x1 = Phi @ x0
     G = screen(A, tau, cond)
     if G <= CHECK_GATE:
         return J, x1, Accuracy(G, G, "vanloan", "screen", G)
-    J2, x2 = stepped_energy(A, Q, tau, x0, energy)
-    J3, x3 = stepped_energy(A, Q, tau, x0, energy, base=5)
-    scale_J = max(abs(J2), np.finfo(float).tiny)
-    scale_x = max(float(np.linalg.norm(x2)), np.finfo(float).tiny)
-    eJ = _estimate(abs(J3 - J2) / scale_J, x0.size)
-    ex = _estimate(float(np.linalg.norm(x3 - x2)) / scale_x, x0.size)
-    if not (np.isfinite(J2) and np.all(np.isfinite(x2))):
-        return J, x1, Accuracy(np.inf, np.inf, "vanloan", "two routes", G)
-    return J2, x2, Accuracy(eJ, ex, "stepped", "two routes", G)
+    J3, x3 = stepped_energy(A, Q, tau, x0, energy)
+    J5, x5 = stepped_energy(A, Q, tau, x0, energy, base=5)
+    values = {"vanloan": (J, x1), "stepped": (J3, x3), "stepped5": (J5, x5)}
+    pairs = [("vanloan", "stepped"), ("vanloan", "stepped5"), ("stepped", "stepped5")]
+    d = [_rel(values[a][0], values[b][0]) for a, b in pairs]
+    best = int(np.argmin(d))                   # ties: the earlier pair (V first)
+    first, second = pairs[best]
+    n = x0.size
+    floor = ESTIMATE_SAFETY * n * EPS * max(1.0, float(np.abs(A).sum(axis=0).max()) * tau)
+    eJ = _estimate(d[best], floor)
+    ex = _estimate(_rel(values[first][1], values[second][1]), floor)
+    route = first
+    if first != "vanloan":                     # the stepped pair agrees best
+        dJ, dx = _rel(J, values[first][0]), _rel(x1, values[first][1])
+        if dJ <= eJ and dx <= ex and eJ + dJ <= FLAG_THRESHOLD:
+            route, eJ, ex = "vanloan", eJ + dJ, ex + dx    # the default agrees: kept
+    Jr, xr = values[route]
+    if not (np.isfinite(Jr) and np.all(np.isfinite(xr))):
+        return J, x1, Accuracy(np.inf, np.inf, "vanloan", "three routes", G)
+    return Jr, xr, Accuracy(eJ, ex, route, "three routes", G)
 
 
 class EnergyRoute:

@@ -106,7 +106,8 @@ class ModePiece:
     def states(self, t):
         """States at the sorted times ``t`` (within the piece): shape ``(len(t), n)``."""
         if self.route == "stepped":
-            return accuracy.propagate_stepped(self.A, self.x0, np.asarray(t, float) - self.t0)
+            return accuracy.propagate_stepped(self.A, self.x0, np.asarray(t, float) - self.t0,
+                                              self.t1 - self.t0)
         return _propagate_on(self.A, self.x0, np.asarray(t, float) - self.t0)
 
     def sigma(self, t):
