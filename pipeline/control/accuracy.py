@@ -161,8 +161,9 @@ def propagate_stepped(A, x0, offsets, tau):
 
 def _estimate(difference, floor):
     """A route's relative error from two routes' relative difference: × the safety factor,
-    at least ``floor`` (the rounding of one evaluation, ``ESTIMATE_SAFETY·n·eps·max(1,
-    ‖A‖₁τ)``: two evaluations may agree to better than either is right); inf once it reaches
+    at least ``floor`` (the rounding of one evaluation, ``ESTIMATE_SAFETY·n·eps·(1 + k)``
+    with k = log2(max(1, ‖A‖₁τ)) the squarings: two evaluations may agree to better than
+    either is right); inf once it reaches
     NO_DIGITS (then no route has a correct digit and the difference says nothing)."""
     e = max(ESTIMATE_SAFETY * difference, floor)
     return e if e < NO_DIGITS else np.inf
@@ -210,7 +211,8 @@ def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None):
     best = int(np.argmin(d))                   # ties: the earlier pair (V first)
     first, second = pairs[best]
     n = x0.size
-    floor = ESTIMATE_SAFETY * n * EPS * max(1.0, float(np.abs(A).sum(axis=0).max()) * tau)
+    squarings = np.log2(max(1.0, float(np.abs(A).sum(axis=0).max()) * tau))
+    floor = ESTIMATE_SAFETY * n * EPS * (1.0 + squarings)
     eJ = _estimate(d[best], floor)
     ex = _estimate(_rel(values[first][1], values[second][1]), floor)
     route = first
