@@ -126,3 +126,26 @@ def test_flag_prints_one_line(capsys):
     assert accuracy.warn_if_flagged(run)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "study60" in err and "FLAGGED" in err
+
+
+def test_study_tables_carry_the_estimate_and_route_and_flag_in_one_line(monkeypatch, capsys,
+                                                                         tmp_path):
+    """StudyResult.performance has J_rel_error_estimate and route; a run above the threshold
+    is one line on stderr (and a line in the report's findings, study.report)."""
+    from test_study import two_point_study
+
+    import pipeline.study as st
+    result = st.run_study(two_point_study())
+    perf = result.performance()
+    assert {"J_rel_error_estimate", "route"} <= set(perf.columns)
+    assert (perf.J_rel_error_estimate < accuracy.FLAG_THRESHOLD).all()
+    assert all(set(r.split("+")) <= set(accuracy.ROUTES) for r in perf.route)
+    assert capsys.readouterr().err.count("accuracy:") == 0
+    monkeypatch.setattr(accuracy, "FLAG_THRESHOLD", 0.0)        # every run above it
+    flagged = st.run_study(two_point_study())
+    lines = [l for l in capsys.readouterr().err.splitlines() if l.startswith("accuracy:")]
+    assert len(lines) == len(perf) + sum(perf.kind == "switched") * 2   # + the pair's loops
+    monkeypatch.setattr("pipeline.study.report.FLAG_THRESHOLD", 0.0)
+    flagged.write(tmp_path / "out")
+    text = "".join(p.read_text() for p in (tmp_path / "out").rglob("*.md"))
+    assert text.count("**Accuracy flag:**") == len(perf)

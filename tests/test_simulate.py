@@ -435,7 +435,8 @@ def _no_stall(n_pairs, seed):
             except SimulationError as exc:     # a failure left is the simulator's, not a stall
                 assert "switching events" not in str(exc) and "no motion" not in str(exc), \
                     f"seed {seed} pair {k} n {n} start {i} {engine}: {exc}"
-                failures.append(str(exc))
+                if "is not finite" not in str(exc):   # an overflowing loop's J (was a silent
+                    failures.append(str(exc))        # NaN; issue 26): not a stall either
                 continue
             assert run.pieces[-1].t1 == T          # (J itself: not this test's subject)
             ends = [p.t1 for p in run.pieces if p.kind == SLIDING and p.t1 < T]

@@ -12,6 +12,7 @@ import pandas as pd
 
 from pipeline.present import figures
 from pipeline.control import metrics
+from pipeline.control.accuracy import FLAG_THRESHOLD
 from pipeline.present.artifacts import Artifacts
 from pipeline.study import RunKey
 
@@ -26,6 +27,12 @@ def write_study(result, out, script="python -m pipeline study"):
     art.report.text(_provenance(study))
     art.report.heading("Findings")
     art.report.text(_findings(perf))
+    flagged = perf[~(perf.J_rel_error_estimate <= FLAG_THRESHOLD)]
+    if len(flagged):                # J less accurate than the threshold: said, not hidden
+        art.report.text("\n".join(
+            f"- **Accuracy flag:** {r.system}, {r.experiment}: J = {r.J:.6g} has an estimated "
+            f"relative error {r.J_rel_error_estimate:.1e} > {FLAG_THRESHOLD:g} (route "
+            f"{r.route}); trust it only to that." for r in flagged.itertuples()))
     art.report.heading("Set-up")
     art.report.text(_setup(study))
     art.report.heading("Designs")
@@ -47,7 +54,10 @@ def write_study(result, out, script="python -m pipeline study"):
     art.report.text("\n".join(f"- **{k}** — {v}" for k, v in metrics.DEFINITIONS.items()) +
                     "\n- **J / best loop** — the switched run's J divided by the smaller J "
                     "of its two loops run alone from the same start (below 1: switching "
-                    "helped).\n- **Step disturbances** — Mp and Ts are measured on "
+                    "helped).\n- **J_rel_error_estimate**, **route** — J's estimated relative "
+                    "error and the simulator's route for it (vanloan: block exponential and "
+                    "doubling; stepped: balanced, no squaring past the step; dop853/ray: "
+                    "sliding); above 1e-6 the run is flagged.\n- **Step disturbances** — Mp and Ts are measured on "
                     "y − y(T); J is ∫₀^T y² dt of y itself.")
     return art.write(out, study.name)
 

@@ -55,15 +55,18 @@ class StudyResult:
         return pd.DataFrame(rows)
 
     def performance(self):
-        """J, Mp, Ts of every run; for switched runs also switches and sliding time, and J
-        relative to the better of its two loops run alone from the same start (the master
-        point's x(0+)): below 1, switching helped."""
+        """J, Mp, Ts of every run, J's estimated relative error and the simulator's route
+        (:mod:`pipeline.control.accuracy`); for switched runs also switches and sliding
+        time, and J relative to the better of its two loops run alone from the same start
+        (the master point's x(0+)): below 1, switching helped."""
         rows = []
         for key, r in self.runs.items():
             if key.pair:                 # the comparison runs of a pair: in the ratio below
                 continue
             row = {"system": key.system, "experiment": key.experiment,
                    "kind": "switched" if key.switched else "single", **r.metrics}
+            acc = r.run.accuracy         # how accurate J is, and which route computed it
+            row["J_rel_error_estimate"], row["route"] = acc.rel_error_estimate, acc.route
             if key.switched:
                 pair = self._pair(key.system)
                 best = min(self.runs[RunKey(loop, key.experiment, pair=pair.label)]

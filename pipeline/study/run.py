@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control import metrics
+from pipeline.control import accuracy, metrics
 from pipeline.control.design import lqr_gain, multistage_lqr_gains, place_gain, weights
 from pipeline.control.model import Model
 from pipeline.control.simulate import simulate_linear, simulate_switched
@@ -237,6 +237,8 @@ def run_study(study, progress=False):
     except SimulationError as exc:
         raise SimulationError(f"{study.source}: {exc}" if study.source else str(exc)) from None
     say("done")
+    for r in {**singles, **switched}.values():   # one line on stderr per run above the
+        accuracy.warn_if_flagged(r.run)          # accuracy threshold
     return StudyResult(study, designs, laws, {**singles, **switched})
 
 
