@@ -149,3 +149,8 @@ def test_study_tables_carry_the_estimate_and_route_and_flag_in_one_line(monkeypa
     flagged.write(tmp_path / "out")
     text = "".join(p.read_text() for p in (tmp_path / "out").rglob("*.md"))
     assert text.count("**Accuracy flag:**") == len(perf)
+
+
+def test_sliding_kind_is_the_simulators():
+    from pipeline.control import simulate
+    assert accuracy.SLIDING_KIND == simulate.SLIDING

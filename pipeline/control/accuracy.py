@@ -35,6 +35,7 @@ What this module adds, per mode piece (and per single-loop run):
 """
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass
 
@@ -45,7 +46,7 @@ from pipeline.errors import SimulationError
 
 __all__ = ["FLAG_THRESHOLD", "CHECK_GATE", "ESTIMATE_SAFETY", "ROUTES", "Accuracy",
            "screen", "stepped_energy", "assess_energy", "EnergyRoute", "run_accuracy",
-           "check_run", "warn_if_flagged", "propagate_stepped"]
+           "check_run", "warn_if_flagged", "propagate_stepped", "mode_screen_data"]
 
 EPS = np.finfo(float).eps
 FLAG_THRESHOLD = 1e-6     # a reported relative error estimate above this flags the run
@@ -56,7 +57,7 @@ NO_DIGITS = 0.1           # an estimate this large: no digit is trusted, reporte
 ROUTES = ("vanloan", "stepped", "dop853", "ray")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Accuracy:
     """The accuracy of one reported number (or of a whole run).
 
@@ -101,10 +102,12 @@ def condition(A):
     return c if np.isfinite(c) else np.inf
 
 
-def screen(A, tau, cond=None):
-    """The a-priori screen ``G = eps · cond(V) · max(1, ‖A‖₁ τ)``."""
+def screen(A, tau, cond=None, norm=None):
+    """The a-priori screen ``G = eps · cond(V) · max(1, ‖A‖₁ τ)`` (cond, ‖A‖₁: given or
+    computed)."""
     cond = condition(A) if cond is None else cond
-    return float(EPS * cond * max(1.0, np.abs(A).sum(axis=0).max() * tau))
+    norm = float(np.abs(A).sum(axis=0).max()) if norm is None else norm
+    return float(EPS * cond * max(1.0, norm * tau))
 
 
 def _steps(A, tau, base=3):
@@ -177,7 +180,7 @@ def _rel(a, b):
     return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(b)), np.finfo(float).tiny)
 
 
-def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None):
+def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None, norm=None):
     """Accuracy of ``J = x0ᵀWx0`` and ``Φx0`` from the default route, and the value to report.
 
     Returns ``(J, x1, Accuracy)``. Where the screen passes, the default route's values with
@@ -200,7 +203,7 @@ def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None):
     """
     J = float(x0 @ W @ x0)
     x1 = Phi @ x0
-    G = screen(A, tau, cond)
+    G = screen(A, tau, cond, norm)
     if G <= CHECK_GATE:
         return J, x1, Accuracy(G, G, "vanloan", "screen", G)
     J3, x3 = stepped_energy(A, Q, tau, x0, energy)
@@ -226,39 +229,48 @@ def assess_energy(A, Q, tau, x0, W, Phi, cond=None, energy=None):
     return Jr, xr, Accuracy(eJ, ex, route, "three routes", G)
 
 
-class EnergyRoute:
-    """A drop-in for ``output_energy_matrix`` in the switched loop that also assesses each
-    piece: ``W, Φ = route(A, Q, τ)`` then ``route.finish(x)`` gives ``(J, x1)``.
+_CONDITIONS = {}            # (shape, bytes) of a mode matrix → (cond(V), ‖A‖₁); few loops
+CONDITIONS_KEPT = 512       # matrices per process (a chapter's loops: tens)
 
-    The cheap screen is computed once per mode matrix; only pieces of modes that fail it
-    pay for the second evaluation.
+
+def mode_screen_data(A):
+    """``(cond(V), ‖A‖₁)`` of a mode matrix, computed once per matrix and process (the
+    thesis simulates the same loops many times: the eigenvectors are the screen's cost)."""
+    key = (A.shape, A.tobytes())
+    hit = _CONDITIONS.get(key)
+    if hit is None:
+        if len(_CONDITIONS) >= CONDITIONS_KEPT:
+            _CONDITIONS.clear()
+        hit = _CONDITIONS[key] = (condition(A), float(np.abs(A).sum(axis=0).max()))
+    return hit
+
+
+class EnergyRoute:
+    """The switched loop's mode pieces, assessed: ``route.piece(A, Q, τ, x)`` gives
+    ``(J, x1, Accuracy)`` — the default route's ``output_energy_matrix`` (``energy``) and,
+    for modes whose screen fails, the three-evaluation rule of :func:`assess_energy`.
+
+    The screen's data (cond(V), ‖A‖₁) are computed once per mode matrix; only pieces of
+    modes that fail it pay for the further evaluations.
     """
 
     def __init__(self, energy):
         self.energy = energy
-        self._cond = {}
-        self.log = []
-        self._pending = None
+        self._data = {}                         # id(A) → (A, cond, norm): A kept alive
 
-    def cond(self, A):
-        key = id(A)
-        if key not in self._cond:
-            self._cond[key] = (A, condition(A))     # keep A alive: the id stays its own
-        return self._cond[key][1]
-
-    def __call__(self, A, Q, tau):
+    def piece(self, A, Q, tau, x):
         W, Phi = self.energy(A, Q, tau)
-        self._pending = (A, Q, tau, W, Phi)
-        return W, Phi
+        hit = self._data.get(id(A))
+        if hit is None:
+            hit = self._data[id(A)] = (A,) + mode_screen_data(A)
+        _, cond, norm = hit
+        G = EPS * cond * max(1.0, norm * tau)
+        if G <= CHECK_GATE:                     # the common case, without further calls
+            return float(x @ W @ x), Phi @ x, Accuracy(G, G, "vanloan", "screen", G)
+        return assess_energy(A, Q, tau, x, W, Phi, cond, self.energy, norm)
 
-    def finish(self, x):
-        """``(J, x1)`` of the last call from x, on the route the assessment chose."""
-        A, Q, tau, W, Phi = self._pending
-        J, x1, acc = assess_energy(A, Q, tau, x, W, Phi, self.cond(A), self.energy)
-        self.log.append(acc)
-        return J, x1, acc
 
-
+SLIDING_KIND = 0          # a piece's kind while sliding (pipeline.control.simulate.SLIDING)
 SLIDING_ESTIMATE = 1e-8   # integrated sliding: relative error of J, by its rtol (1e-11) × 1e3
 
 
@@ -282,23 +294,31 @@ def run_accuracy(pieces):
 
 
 def check_run(run):
-    """Raise SimulationError naming the run for an impossible number in it."""
+    """Raise SimulationError naming the run for an impossible number in it: a non-finite or
+    negative J, a non-finite state, a Filippov weight or a sliding share of the horizon
+    outside [0, 1]. (Cheap: a few array operations per run, not per piece.)"""
     name = f"run {run.label!r}" if run.label else "a run"
-    J = run.J
-    if not np.isfinite(J):
-        raise SimulationError(f"{name}: J = {J} is not finite")
+    pieces = run.pieces
+    J = float(sum(p.J for p in pieces))
+    X = pieces[0].x0 if len(pieces) == 1 else np.array([p.x0 for p in pieces])
+    if not (math.isfinite(J) and np.isfinite(X).all()):
+        p = next((p for p in pieces if not (math.isfinite(p.J) and np.isfinite(p.x0).all())),
+                 None)
+        where = f" (a non-finite state or J on [{p.t0:.6g}, {p.t1:.6g}] s)" if p else ""
+        raise SimulationError(f"{name}: J = {J} is not finite{where}")
     if J < 0.0:
         raise SimulationError(f"{name}: J = {J:.6g} < 0, impossible for ∫ y² dt "
                               f"(the propagation lost its accuracy)")
-    for p in run.pieces:
-        if not (np.isfinite(p.J) and np.all(np.isfinite(p.x0))):
-            raise SimulationError(f"{name}: a non-finite state or J on [{p.t0:.6g}, "
-                                  f"{p.t1:.6g}] s")
-        gamma = getattr(getattr(p, "direction", None), "gamma", None)
-        if gamma is not None and not 0.0 <= gamma <= 1.0:
-            raise SimulationError(f"{name}: Filippov weight {gamma:.6g} outside [0, 1]")
+    sliding = 0.0
+    for p in pieces:
+        if p.kind == SLIDING_KIND:
+            sliding += p.t1 - p.t0
+            gamma = getattr(getattr(p, "direction", None), "gamma", None)
+            if gamma is not None and not 0.0 <= gamma <= 1.0:
+                raise SimulationError(f"{name}: Filippov weight {gamma:.6g} outside [0, 1] "
+                                      f"on [{p.t0:.6g}, {p.t1:.6g}] s")
     if run.t_end > 0:
-        share = sum(b - a for a, b in run.sliding_intervals) / run.t_end
+        share = sliding / run.t_end
         if not 0.0 <= share <= 1.0 + 1e-12:
             raise SimulationError(f"{name}: sliding share {share:.6g} outside [0, 1]")
 

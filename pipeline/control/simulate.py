@@ -505,7 +505,8 @@ def simulate_linear(A, C, x0, t_end, label=""):
     A, C, x0 = np.asarray(A, float), np.atleast_2d(C), np.asarray(x0, float)
     Q = C.T @ C
     W, Phi = output_energy_matrix(A, Q, t_end)
-    J, _, acc = accuracy.assess_energy(A, Q, t_end, x0, W, Phi, energy=output_energy_matrix)
+    cond, norm = accuracy.mode_screen_data(A)
+    J, _, acc = accuracy.assess_energy(A, Q, t_end, x0, W, Phi, cond, output_energy_matrix, norm)
     piece = ModePiece(MODE1, 0.0, t_end, x0, J, A, acc, acc.route)
     run = Run([piece], t_end, C, label)
     accuracy.check_run(run)
@@ -641,10 +642,10 @@ class _Switching:
         tau = self.scanners[kind].first_exit(self.x, side, t_end - self.t)
         t1 = t_end if tau is None else self.t + tau
         if t1 - self.t > MIN_PIECE * max(1.0, self.t):  # a zero-length mode (grazing): none
-            self.energy(A, self.Q, t1 - self.t)
-            J, x1, acc = self.energy.finish(self.x)   # the default route, or where it is not
+            # the default route, or where it is not accurate the stepped one (accuracy)
+            J, x1, acc = self.energy.piece(A, self.Q, t1 - self.t, self.x)
             self.pieces.append(ModePiece(kind, self.t, t1, self.x, J, A, acc, acc.route))
-            self.x, self.t, self.tried = x1, t1, set()  # accurate the stepped one (accuracy)
+            self.x, self.t, self.tried = x1, t1, set()
         else:
             self.tried.add(kind)    # its motion leaves its region at once: not this mode here
         return kind if tau is None else self.after_surface(kind)
