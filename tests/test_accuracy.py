@@ -154,3 +154,20 @@ def test_study_tables_carry_the_estimate_and_route_and_flag_in_one_line(monkeypa
 def test_sliding_kind_is_the_simulators():
     from pipeline.control import simulate
     assert accuracy.SLIDING_KIND == simulate.SLIDING
+
+
+def test_stepped_states_on_a_sampling_grid_stay_within_the_estimate(results):
+    """ModePiece.states on the stepped route: a 1 ms grid broken by two switching-like
+    instants, blocks of steps no longer than the route's; the end state's error within the
+    piece's state estimate on every stepped case."""
+    for i, (name, A, C, x0, T, _) in enumerate(_cases()):
+        acc = results[name][1]
+        if acc.route != "stepped" or not np.isfinite(acc.state_error_estimate):
+            continue
+        t = np.sort(np.concatenate([np.linspace(0.0, T, 5001), [0.1234, T / 3]]))
+        X = accuracy.propagate_stepped(A, x0, t, T)
+        xr = DATA["xT_ref"][i][:x0.size]
+        assert np.linalg.norm(X[-1] - xr) / np.linalg.norm(xr) <= acc.state_error_estimate
+        single = accuracy.propagate_stepped(A, x0, [T / 3], T)[0]
+        k = int(np.searchsorted(t, T / 3))
+        assert np.linalg.norm(X[k] - single) <= acc.state_error_estimate * np.linalg.norm(single)

@@ -12,26 +12,36 @@ has a large transient hump (high-gain loops, near-Jordan structure). Measured on
 
 What this module adds, per mode piece (and per single-loop run):
 
-* **An a-priori screen** ``G = eps · cond(V) · ‖A‖₁ τ`` (V: eigenvectors). Where
-  ``G ≤ CHECK_GATE`` the loop is well conditioned: the default route stands and ``G`` is the
-  reported estimate (measured: it bounds the true error on every well-conditioned case;
-  the thesis loops are all here, so their values and cost do not change).
-* **Above the screen, a second, independent evaluation**: the *stepped* route — the matrix
-  balanced by an exact power-of-two diagonal similarity, Van Loan on a step ``τ/(3·2^m)``
-  (a different base of the scaling-and-squaring, so its rounding errors are independent of
-  the first route's), then the state stepped ``x ← Φ_h x`` and ``J += xᵀW_h x`` step by step,
-  with no squaring beyond the step. Fewer lossy squarings: it is the more accurate one, and it
-  is the value reported (``route = "stepped"``). Its error is estimated by a third
-  evaluation, the stepped route on ``τ/(5·2^m)`` (a third base):
-  ``ESTIMATE_SAFETY × |J_stepped3 − J_stepped5| / |J_stepped3|`` (and likewise for the state
-  at the piece end), at least ``ESTIMATE_SAFETY·n·eps``; ``inf`` from :data:`NO_DIGITS` on.
-  (Comparing with the default route instead overestimates by up to 1e6 where the stepped
-  route is much better than the default.)
-* **A flag**: an estimate above :data:`FLAG_THRESHOLD` marks the run (``Run.accuracy.flagged``;
-  :func:`warn_if_flagged` prints one line).
+* **An a-priori screen** ``G = eps · cond(V) · max(1, ‖A‖₁ τ)`` (V: eigenvectors; cond and
+  ‖A‖₁ computed once per mode matrix). Where ``G ≤ CHECK_GATE`` (1e-7) the default route
+  stands and ``G`` is the reported estimate (it bounds the true error on every stored case
+  that passes the screen). Most thesis pieces pass; the few that do not (chapters 4 and 5:
+  about 8 each, the 4-state loops with an eigenvalue near −1e4 over 30–40 s) cost a few
+  milliseconds more in all.
+* **Above the screen, three evaluations** (:func:`assess_energy`): the default V, and the
+  *stepped* route twice — the matrix balanced by an exact power-of-two diagonal similarity,
+  Van Loan on a step ``τ/(3·2^m)`` (S3) or ``τ/(5·2^m)`` (S5), then the state stepped
+  ``x ← Φ_h x`` and ``J += xᵀW_h x`` step by step, no squaring beyond the step (different
+  bases, so the rounding errors differ). The pair whose J agree best gives the estimate
+  ``ESTIMATE_SAFETY × d`` (d their relative difference; at least ``ESTIMATE_SAFETY·n·eps·(1 +
+  squarings)``; ``inf`` from :data:`NO_DIGITS` on). V is reported when it is in that pair, or
+  agrees with S3 within that estimate while the sum stays at or below the threshold (an
+  accurate default is never replaced: plain Jordan blocks, where the balanced stepped
+  routes are the worse ones); otherwise S3 (``route = "stepped"``), whose states
+  :meth:`ModePiece.states` then also steps (:func:`propagate_stepped`).
+* **A flag**, exactly: a run is flagged if and only if its J estimate is above
+  :data:`FLAG_THRESHOLD` (1e-6) or not a number (``Run.accuracy.flagged``;
+  :func:`warn_if_flagged` prints one line). A run's J estimate is its pieces' estimates
+  weighted by their |J| (integrated sliding pieces: :data:`SLIDING_ESTIMATE`); errors of the
+  state handed from one piece to the next are not propagated into it.
 * **No impossible numbers** (:func:`check_run`): a negative or non-finite J, a non-finite
   state, a sliding share of the horizon or a Filippov weight outside [0, 1] raise
   :class:`pipeline.errors.SimulationError` naming the run.
+
+On the 45 stored cases (``bench/accuracy_table.py``) the estimate bounds the true error of J
+and of the state at the horizon on every case, the reported J is never further from the
+reference than the default's, and one case is flagged with a true error below the threshold
+(``lqr n=30 R=0.0001``: 4.8e-7, estimate 2.2e-6).
 """
 from __future__ import annotations
 
@@ -51,7 +61,7 @@ __all__ = ["FLAG_THRESHOLD", "CHECK_GATE", "ESTIMATE_SAFETY", "ROUTES", "Accurac
 EPS = np.finfo(float).eps
 FLAG_THRESHOLD = 1e-6     # a reported relative error estimate above this flags the run
 CHECK_GATE = 1e-7         # screen G below this: well conditioned, the default route stands
-ESTIMATE_SAFETY = 10.0    # × the two routes' difference: the stepped route's error is below it
+ESTIMATE_SAFETY = 10.0    # × the best-agreeing pair's difference: the reported error is below it
 STEP_LEVELS = 6           # the stepped route takes 3·2^m steps, m ≤ this (≤ 192 steps)
 NO_DIGITS = 0.1           # an estimate this large: no digit is trusted, reported as inf
 ROUTES = ("vanloan", "stepped", "dop853", "ray")
@@ -138,28 +148,57 @@ def stepped_energy(A, Q, tau, x0, energy, base=3):
 
 def propagate_stepped(A, x0, offsets, tau):
     """``e^{Aτ}x0`` at sorted offsets in a piece of length ``tau``, the stepped route's way:
-    in balanced coordinates, each gap between offsets crossed in equal sub-steps no longer
-    than the route's step ``τ/(3·2^m)``, one matrix-vector product per sub-step (no
-    squaring beyond the step): the states of a piece on the stepped route."""
+    in balanced coordinates, never a propagation over more than the route's step
+    ``h_max = τ/(3·2^m)`` in one matrix (no squaring beyond the step).
+
+    The offsets are split into runs of equal spacing h (a sampling grid, broken by the
+    switching instants a recording inserts). Within a run with ``h ≤ h_max``: the first
+    ``b = ⌊h_max/h⌋`` (at most 256) states one matrix-vector product apart, then block after
+    block by ``e^{A·bh}`` (a step ``bh ≤ h_max``) as one matrix product; gaps longer than
+    h_max in equal sub-steps no longer than it.
+    """
     from scipy.linalg import expm
     offsets = np.asarray(offsets, float)
+    n = x0.size
+    X = np.empty((offsets.size, n))
+    if offsets.size == 0:
+        return X
     Ab, s = _balance(np.asarray(A, float))
     h_max = tau / _steps(Ab, tau) if tau > 0 else np.inf
-    X = np.empty((offsets.size, x0.size))
-    x, last, cache = x0 / s, 0.0, {}
-    for i, t in enumerate(offsets):
-        gap = t - last
-        if gap != 0.0:
-            m = max(1, int(np.ceil(gap / h_max * (1 - 1e-12))))
-            key = round(gap / m, 15)
-            if key not in cache:
-                if len(cache) > 8:
-                    cache = {}
-                cache[key] = expm(Ab * (gap / m))
-            for _ in range(m):
-                x = cache[key] @ x
-        X[i], last = x * s, t
-    return X
+
+    def cross(x, gap):                          # x after ``gap``, sub-stepped
+        if gap <= 0.0:
+            return x
+        m = max(1, int(np.ceil(gap / h_max * (1 - 1e-12))))
+        P = expm(Ab * (gap / m))
+        for _ in range(m):
+            x = P @ x
+        return x
+
+    d = np.diff(offsets)
+    change = np.nonzero(~np.isclose(d[1:], d[:-1], rtol=1e-9, atol=1e-15))[0] + 1
+    bounds = np.concatenate([[0], change, [d.size]]).astype(int)
+    x, last = x0 / s, 0.0
+    for a, b in zip(bounds[:-1], bounds[1:]):  # offsets a..b equally spaced
+        x = cross(x, offsets[a] - last)
+        X[a] = x
+        count = b - a + 1
+        h = (offsets[b] - offsets[a]) / (b - a) if b > a else 0.0
+        if count > 1 and h > h_max:
+            for i in range(a + 1, b + 1):
+                X[i] = cross(X[i - 1], offsets[i] - offsets[i - 1])
+        elif count > 1:
+            P = expm(Ab * h)
+            blk = int(min(count, 256, max(1, h_max // h)))
+            for i in range(a + 1, a + blk):
+                X[i] = P @ X[i - 1]
+            if count > blk:
+                Pb = expm(Ab * (h * blk)).T
+                for j in range(a + blk, b + 1, blk):
+                    k = min(blk, b + 1 - j)
+                    X[j:j + k] = X[j - blk:j - blk + k] @ Pb
+        x, last = X[b], offsets[b]
+    return X * s
 
 
 def _estimate(difference, floor):
