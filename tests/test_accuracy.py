@@ -171,3 +171,26 @@ def test_stepped_states_on_a_sampling_grid_stay_within_the_estimate(results):
         single = accuracy.propagate_stepped(A, x0, [T / 3], T)[0]
         k = int(np.searchsorted(t, T / 3))
         assert np.linalg.norm(X[k] - single) <= acc.state_error_estimate * np.linalg.norm(single)
+
+
+THESIS = Path(__file__).parent / "data" / "thesis_pieces.npz"
+
+
+@pytest.mark.skipif(not THESIS.exists(), reason="tests/data/make_thesis_pieces.py not run")
+def test_thesis_pieces_that_fail_the_screen_against_their_references():
+    """The chapters' 4-state pieces that fail the screen (an eigenvalue near −1e4 over
+    30–40 s): the estimate bounds the true error, the reported J is never further from the
+    50-digit reference than the default's, and every estimate is far below the threshold.
+    These decide the golden cells of chapters 4 and 5 that moved (README, "The simulator")."""
+    D = np.load(THESIS)
+    for i in range(len(D["tau"])):
+        A, Q, tau, x0 = D["A"][i], D["Q"][i], float(D["tau"][i]), D["x0"][i]
+        W, Phi = output_energy_matrix(A, Q, tau)
+        J, x1, acc = accuracy.assess_energy(A, Q, tau, x0, W, Phi,
+                                            energy=output_energy_matrix)
+        err = abs(J / D["J_ref"][i] - 1.0)
+        err_default = abs(float(x0 @ W @ x0) / D["J_ref"][i] - 1.0)
+        xr = D["xT_ref"][i]
+        assert err <= acc.rel_error_estimate < 1e-8
+        assert np.linalg.norm(x1 - xr) / np.linalg.norm(xr) <= acc.state_error_estimate
+        assert err <= err_default * (1 + 1e-9) + 1e-15
