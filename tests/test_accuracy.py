@@ -194,3 +194,19 @@ def test_thesis_pieces_that_fail_the_screen_against_their_references():
         assert err <= acc.rel_error_estimate < 1e-8
         assert np.linalg.norm(x1 - xr) / np.linalg.norm(xr) <= acc.state_error_estimate
         assert err <= err_default * (1 + 1e-9) + 1e-15
+
+
+def test_filippov_weight_and_sliding_share_outside_0_1_raise_naming_the_run():
+    from types import SimpleNamespace as NS
+    good = ModePiece(1, 0.0, 1.0, np.array([1.0, 0.0]), 0.5, -np.eye(2))
+
+    def ray(gamma, t0=1.0, t1=2.0):
+        return NS(kind=accuracy.SLIDING_KIND, t0=t0, t1=t1, J=0.1, x0=np.array([0.5, 0.0]),
+                  direction=NS(gamma=gamma))
+
+    C = np.array([[1.0, 0.0]])
+    accuracy.check_run(Run([good, ray(0.3)], 2.0, C, label="ok"))
+    with pytest.raises(SimulationError, match=r"'loop/w'.*Filippov weight 1\.2 outside"):
+        accuracy.check_run(Run([good, ray(1.2)], 2.0, C, label="loop/w"))
+    with pytest.raises(SimulationError, match=r"'loop/s'.*sliding share 2 outside"):
+        accuracy.check_run(Run([good, ray(0.3, 0.0, 4.0)], 2.0, C, label="loop/s"))
