@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
+from pipeline.control import accuracy
 from pipeline.control import tolerances as codes
 from pipeline.control.tolerances import (BLOCK, DEAD_BAND, DIP_LEVEL, DIRECTION_TOL, LIVE,
                                          MAX_EIGVEC_COND, MAX_SLIDE_STEPS, MAX_STEP,
@@ -118,9 +119,14 @@ class ModePiece:
     x0: np.ndarray
     J: float
     A: np.ndarray
+    accuracy: object = None   # pipeline.control.accuracy.Accuracy of J and of the end state
+    route: str = "vanloan"    # "stepped": J, the end state and states() by the stepped route
 
     def states(self, t):
         """States at the sorted times ``t`` (within the piece): shape ``(len(t), n)``."""
+        if self.route == "stepped":
+            return accuracy.propagate_stepped(self.A, self.x0, np.asarray(t, float) - self.t0,
+                                              self.t1 - self.t0)
         return _propagate_on(self.A, self.x0, np.asarray(t, float) - self.t0)
 
     def sigma(self, t):
@@ -211,6 +217,20 @@ class Run:
     @property
     def J(self):
         return float(sum(p.J for p in self.pieces))
+
+    @property
+    def accuracy(self):
+        """Estimated relative error of J and of the states, and the routes used
+        (:class:`pipeline.control.accuracy.Accuracy`; ``.flagged`` above its threshold)."""
+        return accuracy.run_accuracy(self.pieces)
+
+    @property
+    def rel_error_estimate(self):
+        return self.accuracy.rel_error_estimate
+
+    @property
+    def route(self):
+        return self.accuracy.route
 
     def segments(self):
         """``(kind, start, end)`` with consecutive pieces of one kind merged.
@@ -503,9 +523,14 @@ def _dip_candidates(fa, dfa, fb, dfb, h):
 def simulate_linear(A, C, x0, t_end, label=""):
     """One closed loop ``dx/dt = A x`` from ``x0`` on ``[0, t_end]`` (exact)."""
     A, C, x0 = np.asarray(A, float), np.atleast_2d(C), np.asarray(x0, float)
-    W, _ = output_energy_matrix(A, C.T @ C, t_end)
-    piece = ModePiece(MODE1, 0.0, t_end, x0, float(x0 @ W @ x0), A)
-    return Run([piece], t_end, C, label)
+    Q = C.T @ C
+    W, Phi = output_energy_matrix(A, Q, t_end)
+    cond, norm = accuracy.mode_screen_data(A)
+    J, _, acc = accuracy.assess_energy(A, Q, t_end, x0, W, Phi, cond, output_energy_matrix, norm)
+    piece = ModePiece(MODE1, 0.0, t_end, x0, J, A, acc, acc.route)
+    run = Run([piece], t_end, C, label)
+    accuracy.check_run(run)
+    return run
 
 
 def _check_engine(engine):
@@ -569,7 +594,9 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
                                   f"t = {run.t:.6g} s (of {t_end:g} s); raise max_events (a "
                                   "study file's top-level key, or this function's argument)")
         kind = run.slide(t_end) if kind == SLIDING else run.follow_mode(kind, t_end)
-    return Run(run.pieces, t_end, run.C, label, engine)
+    out = Run(run.pieces, t_end, run.C, label, engine)
+    accuracy.check_run(out)
+    return out
 
 
 class _Switching:
@@ -592,8 +619,8 @@ class _Switching:
                          MODE2: _Scanner(A2, S, engine, self.w)}
         self.A_of = {MODE1: A1, MODE2: A2}
         self.SA1, self.SA2 = S @ A1, S @ A2
-        self.energy = kernel.output_energy_matrix if engine == "compiled" \
-            else output_energy_matrix
+        self.energy = accuracy.EnergyRoute(kernel.output_energy_matrix if engine == "compiled"
+                                           else output_energy_matrix)
         self.push_scale = PUSH_TOL * (np.abs(S).max() * max(np.abs(A1[:m, :m]).max(),
                                                             np.abs(A2[:m, :m]).max()) + TINY)
         self.pieces, self.t, self.tried = [], 0.0, set()
@@ -636,10 +663,10 @@ class _Switching:
         tau = self.scanners[kind].first_exit(self.x, side, t_end - self.t)
         t1 = t_end if tau is None else self.t + tau
         if t1 - self.t > MIN_PIECE * max(1.0, self.t):  # a zero-length mode (grazing): none
-            W, Phi = self.energy(A, self.Q, t1 - self.t)
-            self.pieces.append(ModePiece(kind, self.t, t1, self.x,
-                                         float(self.x @ W @ self.x), A))
-            self.x, self.t, self.tried = Phi @ self.x, t1, set()
+            # the default route, or where it is not accurate the stepped one (accuracy)
+            J, x1, acc = self.energy.piece(A, self.Q, t1 - self.t, self.x)
+            self.pieces.append(ModePiece(kind, self.t, t1, self.x, J, A, acc, acc.route))
+            self.x, self.t, self.tried = x1, t1, set()
         else:
             self.tried.add(kind)    # its motion leaves its region at once: not this mode here
         return kind if tau is None else self.after_surface(kind)
