@@ -22,6 +22,8 @@
 # and the critical clearing time with and without switching.
 
 # %%
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 
@@ -59,6 +61,7 @@ OUTPUT = "d_omega"                 # J = ∫ Δω² dt after clearing; S for Δ�
 FAULT = nonlinear.Fault(t_on=0.1, duration=0.05, bus="E")   # the small fault
 T_END = 5.0                        # s
 STEP = 1e-3                        # s, controller sampling
+DWELL = 0.02                       # s, minimum dwell of the sampled switched controller's runs
 LIMITS = {"mB": (-0.07, 0.9), "deltaB": (-0.6, 0.6), "mE": (-0.5, 0.05),
           "deltaE": (-0.6, 0.6)}   # input deviations: modulation indices stay in [0, 1]
 
@@ -71,8 +74,32 @@ art.report.text(
     f"{FAULT.t_on:g} s for {FAULT.duration * 1e3:g} ms, then cleared with the network "
     f"restored. Controller: sampled every {STEP * 1e3:g} ms, u = u₀ − K_σ(x − x₀), input "
     "deviations clipped to " + ", ".join(f"{k} ∈ [{a:g}, {b:g}]" for k, (a, b) in LIMITS.items())
-    + "; exciter ceiling ±6 pu. Horizon "
-    f"{T_END:g} s; J = ∫ Δω² dt from clearing to the end.")
+    + "; exciter ceiling ±6 pu (windup-free: the field voltage is clamped after every RK4 "
+    f"substep). Horizon {T_END:g} s; J = ∫ Δω² dt from clearing to the end. The fault acts "
+    "on whole controller samples (50 ms = 50 samples), and the linear prediction starts at "
+    "the clearing instant.\n\n"
+    f"**Stability and CCT.** A run is *stable* when it meets this criterion: {nonlinear.CRITERION} "
+    "(the post-fault equilibrium is the pre-fault point: the network is restored). The "
+    "columns `end Δδ`, `end Δω` (means over that window) and `end Δδ spread` say where each "
+    "run ends up. The CCT is the longest fault (whole samples, bisection to 2 ms) whose run "
+    "is stable by that criterion over the horizon in `cct_horizon_s`; `CCT holds at 2× "
+    "horizon` repeats the run at the CCT over twice the horizon. A loop whose linearization "
+    "at the post-fault equilibrium (a switched law: its master loop) has an eigenvalue with "
+    "real part ≥ 0 gets no CCT (status `no stable equilibrium`): a run that keeps "
+    "synchronism over the horizon would only slip a pole later (the open-loop plants here: "
+    "see the findings).\n\n"
+    "**Convergence.** Every nonlinear run reported is repeated with twice the RK4 substeps "
+    f"(h/2, same sampling); `converged` is False where Δδ differs by more than "
+    f"{nonlinear.CONVERGENCE_TOL['d_delta']:g} rad anywhere or J by more than "
+    f"{nonlinear.CONVERGENCE_TOL['J']:g} relative. Such runs are flagged, and left out of the "
+    "summary numbers of the findings.\n\n"
+    "**Switch counts.** `σ changes, sampled` counts every sample at which the sampled "
+    "controller picked the other gain (at 1 ms it chatters where the exact motion slides); "
+    "`motion changes, sampled` counts it as the exact switched solution counts its own "
+    "`motion changes, linear` — a mode change, or an entry into or exit from sliding, with "
+    f"a stretch of σ holds shorter than {nonlinear.CHATTER * 1e3:g} ms counted as one sliding "
+    "episode. Only these two are of the same kind. The switched laws are also run with a "
+    f"minimum dwell of {DWELL * 1e3:g} ms (`… {DWELL * 1e3:g} ms dwell` columns).")
 
 # %% [markdown]
 # ## The chapter-4 PSS-only model from textbook data
@@ -140,7 +167,6 @@ for name, search in fits["search"].items():
 art.report.heading("ANDES, a peer simulator, on the same data")
 try:
     from pipeline.physics.andes_smib import andes_smib_modes, sort_eigenvalues
-    from dataclasses import replace
     like = replace(smib, machine=replace(smib.machine, omega0=2 * np.pi * 60.0))
     ours = sort_eigenvalues(np.linalg.eigvals(
         physics.linearize(like, physics.operating_point(like)).A))
@@ -196,15 +222,29 @@ cases = [(sc, inp, name) for sc in SCENARIOS for inp in INPUTS for name in laws(
 responses = dict(zip(cases, in_parallel(nonlinear.fault_response, [
     (plants[SCENARIOS[sc][0]], ops[SCENARIOS[sc][0]], laws(sc, inp)[name], FAULT, T_END,
      STEP, OUTPUT) for sc, inp, name in cases])))
-perf = pd.DataFrame([{"scenario": sc, "input": inp, "controller": name, **r.metrics()}
-                     for (sc, inp, name), r in responses.items()])
+switched_cases = [(sc, inp) for sc in SCENARIOS for inp in INPUTS]
+dwelled = dict(zip(switched_cases, in_parallel(nonlinear.fault_response, [
+    (plants[SCENARIOS[sc][0]], ops[SCENARIOS[sc][0]],
+     replace(laws(sc, inp)["switched"], dwell=DWELL), FAULT, T_END, STEP, OUTPUT, 2e-3, False)
+    for sc, inp in switched_cases])))
+rows = []
+for (sc, inp, name), r in responses.items():
+    row = {"scenario": sc, "input": inp, "controller": name, **r.metrics()}
+    if name == "switched":
+        d = dwelled[(sc, inp)].metrics()
+        row.update({f"J nonlinear, {DWELL * 1e3:g} ms dwell": d["J nonlinear"],
+                    f"σ changes, {DWELL * 1e3:g} ms dwell": d["σ changes, sampled"],
+                    f"stable, {DWELL * 1e3:g} ms dwell": d["stable"],
+                    f"converged, {DWELL * 1e3:g} ms dwell": d["converged"]})
+    rows.append(row)
+perf = pd.DataFrame(rows)
 perf["J nonlinear / linear"] = perf["J nonlinear"] / perf["J linear"]
 art.add_table("fault_linear_vs_nonlinear", perf,
               f"A {FAULT.duration * 1e3:g} ms fault at bus E: the nonlinear plant under each "
-              "controller against the linear prediction from the post-fault state, and the "
-              "critical clearing time (bisection to 2 ms; stable = no pole slip within the "
-              "horizon; decaying = the angle swing of the last second below that of the first "
-              "second after clearing)", "pipeline.physics.nonlinear.simulate, critical_clearing_time",
+              "controller against the linear prediction from the clearing instant, where each "
+              "run ends up, its convergence check (2× substeps), and the critical clearing "
+              "time with its horizon, status and check at twice the horizon (stable, CCT: the "
+              "criterion of the set-up)", "pipeline.physics.nonlinear.simulate, critical_clearing_time",
               verdict_column="")
 
 for sc, (a, b) in SCENARIOS.items():
@@ -281,6 +321,22 @@ for (sc, inp), g in perf.groupby(["scenario", "input"]):
     switched = g[g.controller == "switched"]["CCT (s)"].iloc[0]
     helps.append(switched > single + 2e-3)
 sw = perf[perf.controller == "switched"]
+trusted = sw[sw["converged"] & sw["stable"]]
+open_loop = {f"{load} (wang_ka50)": nonlinear.loop_eigenvalue(plants[load], ops[load], None)
+             for load in LOADS}
+open_loop["P = 0.8 (wang)"] = nonlinear.loop_eigenvalue(wang, wang_op, None)
+reported = [(plants[SCENARIOS[sc][0]], r.run) for (sc, _, _), r in responses.items()] + \
+    [(plants[SCENARIOS[sc][0]], r.run) for (sc, _), r in dwelled.items()] + \
+    [(wang, r.run) for r in coord.values()]
+dc_peak = max(float(np.abs(nonlinear.dc_link_power(p, run)).max()) for p, run in reported)
+dc_peak_cleared = max(float(np.abs(nonlinear.dc_link_power(p, run)[run.k_clear:]).max())
+                      for p, run in reported)
+unconverged = [f"{r['scenario']}/{r['input']}/{r['controller']}"
+               for r in perf.to_dict("records") if not r["converged"]]
+unstable = [f"{r['scenario']}/{r['input']}/{r['controller']} (ends at Δδ = "
+            f"{r['end Δδ (rad)']:.3g} rad)" for r in perf.to_dict("records") if not r["stable"]]
+coord_table = pd.DataFrame([{"controller": name, **r.metrics()} for name, r in coord.items()])
+dwell_col = f"σ changes, {DWELL * 1e3:g} ms dwell"
 findings = [
     f"- **Chapter-4 PSS-only model regenerated from textbook data:** "
     f"{(pss_rows.verdict == 'reproduced').sum()} of {len(pss_rows)} non-zero entries of A within "
@@ -295,11 +351,38 @@ findings = [
     "near 0.15 pu (see the fits table).",
     f"- **Through a {FAULT.duration * 1e3:g} ms fault:** switching raised the critical "
     f"clearing time by more than the 2 ms resolution in {sum(helps)} of {len(helps)} "
-    "scenario × input cases. Nonlinear J / linear prediction of the switched runs: "
-    f"{sw['J nonlinear / linear'].min():.2f}–{sw['J nonlinear / linear'].max():.2f}; "
-    f"the sampled controller switched {int(sw['switches nonlinear'].sum())} times where the "
-    f"exact linear motion switches {int(sw['switches linear'].sum())} times (it slides "
-    "instead).",
+    f"scenario × input cases (CCTs over a {T_END:g} s horizon; "
+    f"{int((perf['CCT holds at 2× horizon'] == True).sum())} of "
+    f"{int(perf['CCT holds at 2× horizon'].notna().sum())} hold at twice it). "
+    f"Stable by the criterion: {int(perf['stable'].sum())} of {len(perf)} runs"
+    + (f" (not: {', '.join(unstable)})" if unstable else "") + "; converged at 2× substeps: "
+    f"{int(perf['converged'].sum())} of {len(perf)}"
+    + (f" (not: {', '.join(unconverged)})" if unconverged else "") + ". "
+    + (f"Nonlinear J / linear prediction of the {len(trusted)} stable, converged switched "
+       f"runs: {trusted['J nonlinear / linear'].min():.2f}–"
+       f"{trusted['J nonlinear / linear'].max():.2f}. " if len(trusted) else "")
+    + f"Counted alike (mode changes and sliding entries/exits), the switched runs change "
+    f"their motion {int(sw['motion changes, sampled'].sum())} times sampled against "
+    f"{int(sw['motion changes, linear'].sum())} times in the exact linear motion; the "
+    f"sampled controller itself changes σ {int(sw['σ changes, sampled'].sum())} times "
+    f"(chattering where the exact motion slides), {int(sw[dwell_col].sum())} times with a "
+    f"{DWELL * 1e3:g} ms minimum dwell.",
+    "- **Open loop:** the swing mode is in the right half plane at every operating point "
+    "studied (" + ", ".join(f"{k}: {v:+.3f} 1/s" for k, v in open_loop.items()) + "): "
+    "without control there is no stable post-fault equilibrium, hence no CCT.",
+    "- **Coordinated PSS + δE (Algorithm I):** " + "; ".join(
+        f"{r['controller']}: stable {r['stable']}, ends at Δδ = {r['end Δδ (rad)']:.3g} rad "
+        f"(spread {r['end Δδ spread (rad)']:.2g}), converged {r['converged']} "
+        f"(Δδ changes by {r['max |δ − δ(2× substeps)| (rad)']:.2g} rad at 2× substeps, "
+        f"σ changes {r['σ changes, sampled']} → {r['switches (2× substeps)']})"
+        for r in coord_table.to_dict("records")) + ".",
+    "- **Modelling assumptions that drive these results:** (1) the DC-link voltage is held "
+    "at Vdc (no DC capacitor dynamics): the converters then exchange real power with the "
+    f"network freely — up to {dc_peak:.3g} pu in the runs reported ({dc_peak_cleared:.3g} pu "
+    "after clearing), where a real UPFC's DC link balances the two converters; (2) the "
+    "converter angles δE, δB are measured in the rotor's d–q frame (they turn with δ), not "
+    "against a fixed network reference or the bus voltage, so a held angle is a voltage that "
+    "swings with the rotor.",
 ]
 art.report.blocks[:0] = [Heading(2, "Findings"), Text("\n".join(findings)),
                          Table(scoreboard(cmp), "Regenerated model entries by verdict")]

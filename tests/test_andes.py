@@ -73,3 +73,13 @@ def test_andes_and_our_linearization_agree(smib, andes_modes):
     assert np.all(np.abs(got - ours) <= 1e-5 * np.abs(ours)), (got, ours)
     assert got[0].real == pytest.approx(ours[0].real, abs=2e-5)
     assert got[0].imag == pytest.approx(-7.0073, abs=1e-4)
+
+
+def test_andes_given_p_and_q_finds_our_operating_point(smib, andes_modes):
+    """ANDES gets P and Q only (not our Vt): its power flow and machine initialization must
+    land on the terminal voltage and rotor angle our operating-point solver found."""
+    _, op = smib
+    # ANDES's line keeps a resistance of about 1e-8 pu although r = 0 is asked (its slack
+    # takes 0.99999999 of the 1.0 injected): that moves V by about 1.2e-8.
+    assert andes_modes.Vt == pytest.approx(op.Vt, abs=5e-8)
+    assert andes_modes.delta == pytest.approx(op.x[0], abs=1e-6)

@@ -145,9 +145,9 @@ def test_a_fault_through_a_reactance_is_cleared_later_than_a_bolted_one(plant):
     op = ph.operating_point(plant, P=0.8, Vt=1.0)
     K = design_loop(ph.linearize(plant, op).to_model("here"), "deltaB", Lqr()).K
     law = nl.FeedbackLaw((K,), ("deltaB",))
-    bolted = nl.critical_clearing_time(plant, op, law, t_end=3.0, upper=1.0, resolution=2e-3)
+    bolted = nl.critical_clearing_time(plant, op, law, t_end=3.0, upper=1.0, resolution=2e-3).cct
     through = nl.critical_clearing_time(plant, op, law, t_end=3.0, upper=1.0, resolution=2e-3,
-                                        x_f=0.2)
+                                        x_f=0.2).cct
     assert 0.0 < bolted < through
     with pytest.raises(ValueError, match="leaves less than 1 s"):
         nl.critical_clearing_time(plant, op, law, t_end=1.5, upper=1.0)

@@ -52,6 +52,9 @@ class AndesModes:
         ANDES state names.
     mu, pfactors : ndarray
         All eigenvalues and the participation-factor matrix (row = mode) as ANDES gives.
+    Vt, delta : float
+        ANDES's own operating point from P and Q (terminal voltage, and GENROU's rotor angle
+        against the infinite bus, rad): to compare with our operating-point solver.
     """
 
     kept: np.ndarray
@@ -60,6 +63,8 @@ class AndesModes:
     x_name: tuple
     mu: np.ndarray
     pfactors: np.ndarray
+    Vt: float = math.nan
+    delta: float = math.nan
 
 
 # ANDES state names (model prefixes stripped) that are our 4 states, in our order.
@@ -95,7 +100,12 @@ def andes_smib_modes(plant, op, *, fast_time_constant: float = 1e-6,
                      f: float = 60.0) -> AndesModes:
     """Build the SMIB in ANDES, run power flow and eigenvalue analysis.
 
-    Case: bus 1 (PV, ``p0 = P``, ``v0 = Vt`` of ``op``) with GENROU + SEXS, line
+    ANDES is given P and Q of ``op`` (not our terminal voltage): a first power flow with
+    the machine's output as a PQ injection at bus 1 gives ANDES's terminal voltage, which
+    then sets the generator's PV bus; ``Vt`` and ``delta`` of the result are ANDES's
+    operating point, to compare with ``op``.
+
+    Case: bus 1 (PV, ``p0 = P``, ``v0`` from ANDES's P–Q flow) with GENROU + SEXS, line
     ``x = xe = x_tE + x_B + x_BV``
     (``r = b = 0``) to bus 2 (Slack, ``v0 = Vb``). The Slack has no machine, so in the
     dynamic model its voltage stays fixed: the infinite bus. GENROU: ``xd, xq, xd1``,
@@ -143,7 +153,8 @@ def andes_smib_modes(plant, op, *, fast_time_constant: float = 1e-6,
     # temp folder for the log on every call.
     andes.config_logger(stream_level=logging.ERROR, file=False,
                         log_path=tempfile.gettempdir())
-    ss = _smib_case(andes, plant, op, fast_time_constant, f)
+    Vt = andes_terminal_voltage(andes, plant, op.P, op.Q, f)
+    ss = _smib_case(andes, plant, op, fast_time_constant, f, Vt)
     _solve(ss)
     mu = np.asarray(ss.EIG.mu, dtype=complex)
     share = _our_share(ss)
@@ -151,10 +162,29 @@ def andes_smib_modes(plant, op, *, fast_time_constant: float = 1e-6,
     ks = np.lexsort((mu[kept].imag, -mu[kept].real))
     return AndesModes(kept=mu[kept][ks], dropped=sort_eigenvalues(mu[dropped]),
                       share=share[kept][ks], x_name=tuple(ss.EIG.x_name), mu=mu,
-                      pfactors=np.asarray(ss.EIG.pfactors))
+                      pfactors=np.asarray(ss.EIG.pfactors), Vt=float(ss.Bus.v.v[0]),
+                      delta=float(ss.GENROU.delta.v[0]))
 
 
-def _smib_case(andes, plant, op, fast_time_constant, f):
+def andes_terminal_voltage(andes, plant, P, Q, f=60.0):
+    """ANDES's power flow of the SMIB with the machine as an injection of ``P`` and ``Q``
+    at bus 1 (a PQ load of ``-P``, ``-Q``) against the infinite bus: the terminal voltage."""
+    n = plant.network
+    ss = andes.System(pycode_path=_pycode_path(andes), no_output=True, default_config=True)
+    ss.add("Bus", dict(idx=1, name="gen", Vn=110.0))
+    ss.add("Bus", dict(idx=2, name="inf", Vn=110.0))
+    ss.add("Line", dict(idx="L1", bus1=1, bus2=2, r=0.0, x=n.xtE + n.xB + n.xBV, b=0.0, fn=f))
+    ss.add("Slack", dict(idx="S2", bus=2, v0=n.Vb, a0=0.0))
+    ss.add("PQ", dict(idx="G1", bus=1, p0=-float(P), q0=-float(Q)))
+    ss.PQ.config.p2p, ss.PQ.config.q2q = 1.0, 1.0    # constant power in the flow
+    ss.setup()
+    ss.PFlow.config.tol = 1e-12                       # default 1e-6: well above rounding
+    if not ss.PFlow.run():
+        raise RuntimeError("ANDES power flow (P, Q given) did not converge")
+    return float(ss.Bus.v.v[0])
+
+
+def _smib_case(andes, plant, op, fast_time_constant, f, Vt=None):
     """The ANDES system of :func:`andes_smib_modes`'s case, set up (not yet solved)."""
     m, e, n = plant.machine, plant.exciter, plant.network
     xe = n.xtE + n.xB + n.xBV
@@ -164,7 +194,7 @@ def _smib_case(andes, plant, op, fast_time_constant, f):
     ss.add("Bus", dict(idx=2, name="inf", Vn=110.0))
     ss.add("Line", dict(idx="L1", bus1=1, bus2=2, r=0.0, x=xe, b=0.0, fn=f))
     ss.add("Slack", dict(idx="S2", bus=2, v0=n.Vb, a0=0.0))
-    ss.add("PV", dict(idx="PV1", bus=1, p0=float(op.P), v0=float(op.Vt)))
+    ss.add("PV", dict(idx="PV1", bus=1, p0=float(op.P), v0=float(op.Vt if Vt is None else Vt)))
     eps = fast_time_constant
     ss.add("GENROU", dict(idx="G1", bus=1, gen="PV1", fn=f, M=m.M, D=m.D,
                           ra=0.0, xl=0.0, xd=m.xd, xq=m.xq, xd1=m.xd1,

@@ -2,7 +2,7 @@
 
 Same arithmetic as the Python reference path (:func:`pipeline.physics.nonlinear.simulate` with
 ``compiled=False``), which the tests compare it with: sampled control held over each step,
-classical RK4 substeps, the network as two precomputed rows of ``N⁻¹`` that give the
+classical RK4 substeps (the field voltage clamped to its limits after each), the network as two precomputed rows of ``N⁻¹`` that give the
 terminal current. Compiled once per fresh clone (cached beside this module).
 """
 from __future__ import annotations
@@ -48,9 +48,11 @@ def _field(p, x, u, pss, rows, terminal, out):
 
 
 @njit(cache=True)
-def run(p, rows_healthy, rows_fault, fault_kind, t_on, t_off, x_op, u_op, gains, S, has_S,
-        band, at_point, which, low, high, n, step, n_sub):
-    """Integrate ``n`` controller steps; returns states, modes and input deviations."""
+def run(p, rows_healthy, rows_fault, fault_kind, k_on, k_off, x_op, u_op, gains, S, has_S,
+        band, hyst, dwell, at_point, which, low, high, n, step, n_sub):
+    """Integrate ``n`` controller steps (the fault on steps ``k_on <= k < k_off``); returns
+    states, modes and input deviations. ``band`` and ``hyst``: the dead band and hysteresis
+    times ``max|S|``; ``dwell``: the minimum dwell in samples."""
     m = which.size
     X = np.empty((n + 1, 4))
     sig = np.ones(n + 1, dtype=np.int64)
@@ -60,8 +62,8 @@ def run(p, rows_healthy, rows_fault, fault_kind, t_on, t_off, x_op, u_op, gains,
     h = step / n_sub
     k1, k2, k3, k4 = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
     y, dx, u, du = np.empty(4), np.empty(4), np.empty(4), np.empty(m)
+    previous, last = 1, -1000000000
     for k in range(n):
-        tk = k * step
         for i in range(4):
             dx[i] = x[i] - x_op[i]
         mode = 1
@@ -71,7 +73,13 @@ def run(p, rows_healthy, rows_fault, fault_kind, t_on, t_off, x_op, u_op, gains,
                 size += dx[i] * dx[i]
                 for j in range(4):
                     g += dx[i] * S[i, j] * dx[j]
-            mode = 1 if (size <= at_point or g <= band * size) else 2
+            threshold = band - hyst if previous == 2 else band + hyst
+            mode = 1 if (size <= at_point or g <= threshold * size) else 2
+            if mode != previous and k - last < dwell:
+                mode = previous
+            if mode != previous:
+                last = k
+            previous = mode
         for i in range(m):
             acc = 0.0
             for j in range(4):
@@ -85,7 +93,7 @@ def run(p, rows_healthy, rows_fault, fault_kind, t_on, t_off, x_op, u_op, gains,
                 pss += du[i]
             else:
                 u[which[i]] += du[i]
-        on = t_on <= tk < t_off
+        on = k_on <= k < k_off
         rows = rows_fault if (on and fault_kind == 1) else rows_healthy
         terminal = on and fault_kind == 2
         for _ in range(n_sub):
@@ -101,6 +109,7 @@ def run(p, rows_healthy, rows_fault, fault_kind, t_on, t_off, x_op, u_op, gains,
             _field(p, y, u, pss, rows, terminal, k4)
             for i in range(4):
                 x[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            x[3] = min(max(x[3], p[EFD_MIN]), p[EFD_MAX])      # windup-free: never past
         X[k + 1] = x
         sig[k] = mode
         for i in range(m):

@@ -45,7 +45,11 @@ def write_sweep(sweep, table, stats, out, script="python -m pipeline sweep"):
         f"- **{HELPS}** — the switched loop's J = ∫₀^T y² dt (linear model, exact) over the "
         "smaller J of its two loops alone, from the same x0: below 1, switching helped.\n"
         "- **CCT gain** — the switched controller's critical clearing time minus the better "
-        "of the two single controllers' (nonlinear plant, bisection to 2 ms).\n"
+        "of the two single controllers' (nonlinear plant, bisection to 2 ms over whole samples; "
+        "criterion in the `cct_criterion` column: no pole slip and back at the post-fault "
+        "equilibrium by the end of `cct_horizon_s`, rechecked over twice that; no CCT (NaN, "
+        "status `no stable equilibrium`) where the loop at the post-fault equilibrium is "
+        "not asymptotically stable).\n"
         "- **sliding share** — the fraction of the horizon the exact switched motion slides "
         "along xᵀSx = 0.")
     target = art.write(out, sweep.name)

@@ -19,7 +19,7 @@ from pipeline.sweep.spec import CCT_UPPER, GRID_PARAMETERS
 
 __all__ = ["CACHE_VERSION", "task_spec", "task_key", "evaluate", "evaluate_batch"]
 
-CACHE_VERSION = "sweep-1"          # change when evaluate() changes its numbers
+CACHE_VERSION = "sweep-2"          # change when evaluate() changes its numbers
 
 
 def task_spec(sweep, plant, point, inp, pair):
@@ -156,13 +156,19 @@ def _faults(spec, plant, op, inp, k1, k2, S):
         fault = nonlinear.Fault(0.1, d, spec["bus"])
         for name, law in laws.items():
             run = nonlinear.simulate(plant, op, law, fault, T)
-            k0 = int(np.searchsorted(run.t, fault.t_on + d - 1e-12))
-            out[f"J nl {name} @{d:g}s"] = nonlinear.output_energy(run, spec["output"], k0)
+            out[f"J nl {name} @{d:g}s"] = nonlinear.output_energy(run, spec["output"],
+                                                                   run.k_clear)
             out[f"stable {name} @{d:g}s"] = run.stable()
     if spec["cct"]:
+        # The physics report's CCT (pipeline.physics.nonlinear.critical_clearing_time): its
+        # criterion, horizon and check at twice the horizon beside every value; NaN where
+        # the loop has no stable post-fault equilibrium.
+        out["cct_horizon_s"], out["cct_criterion"] = T, nonlinear.CRITERION
         for name, law in laws.items():
-            out[f"CCT {name}"] = nonlinear.critical_clearing_time(
-                plant, op, law, t_end=T, bus=spec["bus"], upper=CCT_UPPER, resolution=2e-3)
+            c = nonlinear.critical_clearing_time(plant, op, law, t_end=T, bus=spec["bus"],
+                                                 upper=CCT_UPPER, resolution=2e-3)
+            out[f"CCT {name}"], out[f"CCT {name} status"] = c.cct, c.status
+            out[f"CCT {name} holds at 2x horizon"] = c.confirmed
         out["CCT gain"] = out["CCT switched"] - max(out["CCT master"], out["CCT alternate"])
     return out
 
