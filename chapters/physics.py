@@ -78,11 +78,12 @@ art.report.text(
     f"substep). Horizon {T_END:g} s; J = ∫ Δω² dt from clearing to the end. The fault acts "
     "on whole controller samples (50 ms = 50 samples), and the linear prediction starts at "
     "the clearing instant.\n\n"
-    f"**Stability and CCT.** A run is *stable* when it meets this criterion: {nonlinear.CRITERION} "
-    "(the post-fault equilibrium is the pre-fault point: the network is restored). The "
-    "columns `end Δδ`, `end Δω` (means over that window) and `end Δδ spread` say where each "
-    "run ends up. The CCT is the longest fault (whole samples, bisection to 2 ms) whose run "
-    "is stable by that criterion over the horizon in `cct_horizon_s`; `CCT holds at 2× "
+    f"**Stability.** A run is *stable* when it returns to the post-fault equilibrium (the "
+    f"pre-fault point: the network is restored): {nonlinear.RETURN_CRITERION}. The columns "
+    "`end Δδ centre`, `end Δδ swing` and `end Δω` say where each run ends up; `pole slip` is "
+    "the first-swing test alone.\n\n"
+    f"**CCT.** The longest fault (whole samples, bisection to 2 ms) that passes the "
+    f"{nonlinear.CRITERION} test over the horizon in `cct_horizon_s`; `CCT holds at 2× "
     "horizon` repeats the run at the CCT over twice the horizon. A loop whose linearization "
     "at the post-fault equilibrium (a switched law: its master loop) has an eigenvalue with "
     "real part ≥ 0 gets no CCT (status `no stable equilibrium`): a run that keeps "
@@ -334,7 +335,8 @@ dc_peak_cleared = max(float(np.abs(nonlinear.dc_link_power(p, run)[run.k_clear:]
 unconverged = [f"{r['scenario']}/{r['input']}/{r['controller']}"
                for r in perf.to_dict("records") if not r["converged"]]
 unstable = [f"{r['scenario']}/{r['input']}/{r['controller']} (ends at Δδ = "
-            f"{r['end Δδ (rad)']:.3g} rad)" for r in perf.to_dict("records") if not r["stable"]]
+            f"{r['end Δδ centre (rad)']:.3g} ± {0.5 * r['end Δδ swing (rad)']:.2g} rad)"
+            for r in perf.to_dict("records") if not r["stable"]]
 coord_table = pd.DataFrame([{"controller": name, **r.metrics()} for name, r in coord.items()])
 dwell_col = f"σ changes, {DWELL * 1e3:g} ms dwell"
 findings = [
@@ -371,8 +373,9 @@ findings = [
     "studied (" + ", ".join(f"{k}: {v:+.3f} 1/s" for k, v in open_loop.items()) + "): "
     "without control there is no stable post-fault equilibrium, hence no CCT.",
     "- **Coordinated PSS + δE (Algorithm I):** " + "; ".join(
-        f"{r['controller']}: stable {r['stable']}, ends at Δδ = {r['end Δδ (rad)']:.3g} rad "
-        f"(spread {r['end Δδ spread (rad)']:.2g}), converged {r['converged']} "
+        f"{r['controller']}: stable {r['stable']}, ends at Δδ = "
+        f"{r['end Δδ centre (rad)']:.3g} ± {0.5 * r['end Δδ swing (rad)']:.2g} rad, "
+        f"converged {r['converged']} "
         f"(Δδ changes by {r['max |δ − δ(2× substeps)| (rad)']:.2g} rad at 2× substeps, "
         f"σ changes {r['σ changes, sampled']} → {r['switches (2× substeps)']})"
         for r in coord_table.to_dict("records")) + ".",

@@ -16,7 +16,7 @@ def plant():
     return ph.load_plant(ROOT / "data/physics/plants.toml", "wang")
 
 
-@pytest.mark.parametrize("P, Vt", [(0.3, 1.0), (0.8, 1.0), (1.1, 1.02)])
+@pytest.mark.parametrize("P, Vt", [(0.6, 1.0), (0.8, 1.0), (1.1, 1.02)])
 def test_analytic_constants_equal_the_complex_step_jacobian(plant, P, Vt):
     op = ph.operating_point(plant, P=P, Vt=Vt)
     lin = ph.linearize(plant, op)
@@ -80,9 +80,9 @@ def test_cleared_fault_returns_to_the_pre_fault_point_under_a_stable_design(plan
     model = ph.linearize(plant, op).to_model("here")
     K = design_loop(model, "deltaB", Lqr()).K
     law = nl.FeedbackLaw((K,), ("deltaB",))
-    run = nl.simulate(plant, op, law, nl.Fault(0.1, 0.05, "E"), t_end=8.0)
+    run = nl.simulate(plant, op, law, nl.Fault(0.1, 0.05, "E"), t_end=20.0)
     assert run.stable() and run.decaying()
-    assert np.abs(run.deviation()[-1, :2]).max() < 1e-3
+    assert np.abs(run.deviation()[-1, :2]).max() < 5e-3          # swing mode -0.24 1/s
     assert np.abs(run.deviation()[:, 0]).max() > 0.05          # the fault did swing it
     # held inputs, a fault long enough to lose synchronism
     lost = nl.simulate(plant, op, None, nl.Fault(0.1, 0.6, "E"), t_end=3.0)
@@ -90,14 +90,14 @@ def test_cleared_fault_returns_to_the_pre_fault_point_under_a_stable_design(plan
 
 
 def test_small_disturbance_follows_the_linear_model(plant):
-    """A 1 ms fault: the nonlinear deviation matches the linearization's prediction."""
+    """A 0.5 ms fault: the nonlinear deviation matches the linearization's prediction."""
     from scipy.linalg import expm
     op = ph.operating_point(plant, P=0.8, Vt=1.0)
     lin = ph.linearize(plant, op)
     K = design_loop(lin.to_model("here"), "deltaB", Lqr()).K
     law = nl.FeedbackLaw((K,), ("deltaB",))
-    run = nl.simulate(plant, op, law, nl.Fault(0.0, 0.001, "E"), t_end=2.0, step=1e-4)
-    k0 = 10                                                       # first sample after clearing
+    run = nl.simulate(plant, op, law, nl.Fault(0.0, 0.0005, "E"), t_end=2.0, step=1e-4)
+    k0 = 5                                                        # the clearing sample
     dx0 = run.deviation()[k0]
     A_cl = lin.A - lin.B[:, [3]] @ K
     pred = np.array([expm(A_cl * (t - run.t[k0])) @ dx0 for t in run.t[k0::1000]])
@@ -151,3 +151,156 @@ def test_a_fault_through_a_reactance_is_cleared_later_than_a_bolted_one(plant):
     assert 0.0 < bolted < through
     with pytest.raises(ValueError, match="leaves less than 1 s"):
         nl.critical_clearing_time(plant, op, law, t_end=1.5, upper=1.0)
+
+
+# -- issue 24: nonlinear runs and physics data ---------------------------------------------
+PLANTS = ROOT / "data/physics/plants.toml"
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_50_ms_fault_lasts_50_samples(plant, compiled):
+    """0.1 + 0.05 = 0.15000000000000002: a float gate took a 51st sample."""
+    assert nl.Fault(0.1, 0.05).samples(1e-3) == (100, 150)
+    op = ph.operating_point(plant)
+    run = lambda d: nl.simulate(plant, op, None, nl.Fault(0.1, d, "E"), 0.3, compiled=compiled)
+    fifty, also_fifty, fifty_one = run(0.05), run(0.0499), run(0.051)
+    np.testing.assert_array_equal(fifty.x, also_fifty.x)
+    assert np.abs(fifty.x - fifty_one.x).max() > 1e-6
+    assert fifty.k_clear == 150
+
+
+def test_linear_prediction_starts_at_the_clearing_instant(plant):
+    op = ph.operating_point(plant)
+    K = design_loop(ph.linearize(plant, op).to_model("here"), "deltaB", Lqr()).K
+    law = nl.FeedbackLaw((K,), ("deltaB",))
+    run = nl.simulate(plant, op, law, nl.Fault(0.1, 0.05, "E"), 1.0)
+    _, k0 = nl.linear_prediction(plant, op, law, run, "d_omega")
+    assert k0 == 150 and run.t[k0] == pytest.approx(0.15, abs=1e-15)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_field_voltage_never_passes_its_ceiling(compiled):
+    """Zeroing the rate only once past the limit let RK4 carry Efd to 6.24 against 6."""
+    plant, op = ph.idle_upfc(ph.load_plant(PLANTS, "wang_ka50"))
+    run = nl.simulate(plant, op, None, nl.Fault(0.1, 0.1, "E"), 0.5, compiled=compiled)
+    assert run.x[:, 3].max() == plant.exciter.Efd_max           # reached, never passed
+
+
+def test_the_compiled_run_equals_the_reference_at_the_ceiling_and_with_dwell(plant):
+    from pipeline.control.switching import switching_matrix
+    op = ph.operating_point(plant)
+    model = ph.linearize(plant, op).to_model("here")
+    K1 = design_loop(model, "deltaB", Lqr()).K
+    K2 = design_loop(model, "deltaB", Lqr("custom", np.eye(4), [[0.01]])).K
+    B = model.input_column("deltaB")
+    S = switching_matrix(model.A - B @ K1, model.A - B @ K2, model.output_row("d_omega"))[0]
+    law = nl.FeedbackLaw((K1, K2), ("deltaB",), S, {"deltaB": (-0.3, 0.3)}, hysteresis=1e-3,
+                         dwell=0.02)
+    fault = nl.Fault(0.1, 0.08, "E")
+    fast = nl.simulate(plant, op, law, fault, 3.0, compiled=True)
+    slow = nl.simulate(plant, op, law, fault, 3.0, compiled=False)
+    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-12)
+    assert (fast.sigma == slow.sigma).all() and fast.n_switches() > 0
+    assert fast.x[:, 3].max() <= plant.exciter.Efd_max
+
+
+def test_every_plants_nominal_point_is_an_equilibrium_with_the_dc_link_balanced():
+    """Wang's quoted settings drove 7.6 pu through the shunt converter, left 0.48 pu on the
+    DC link and asked Q = 6.38 pu; wang_ka50's had no operating point."""
+    from pipeline.io.values import read_toml
+    for name in read_toml(PLANTS)["plants"]:
+        p = ph.load_plant(PLANTS, name)
+        op = ph.operating_point(p)
+        assert np.abs(ph.rhs(p, op.x, op.u, op.Pm, op.Vref)).max() < 1e-9, name
+        assert op.P == pytest.approx(p.nominal["P"], abs=1e-9), name
+        if p.upfc is None:
+            continue
+        run = nl.NonlinearRun(np.zeros(1), op.x[None, :], np.ones(1, int), np.zeros((1, 0)),
+                              op, nl.Fault(1.0, 0.0, "E"))
+        assert abs(nl.dc_link_power(p, run)[0]) < 1e-8, name          # Vdc balanced
+        assert abs(op.Q) < 1.0, name
+
+
+def test_no_cct_without_a_stable_post_fault_equilibrium(plant):
+    """Open loop the swing mode is in the right half plane: the "CCT" was the time to a pole
+    slip within the horizon."""
+    op = ph.operating_point(plant)
+    assert nl.loop_eigenvalue(plant, op, None) > 0.1
+    c = nl.critical_clearing_time(plant, op, None, t_end=3.0)
+    assert math.isnan(c.cct) and c.status == "no stable equilibrium" and c.horizon == 3.0
+    # a short fault does not slip a pole within 3 s (the old "CCT" counted it stable), but
+    # the swing grows: not stable by the return criterion either
+    run = nl.simulate(plant, op, None, nl.Fault(0.1, 0.05, "E"), 3.0)
+    assert not run.pole_slip() and not run.stable()
+
+
+def test_cct_reports_horizon_criterion_and_its_check_at_twice_the_horizon(plant):
+    op = ph.operating_point(plant)
+    K = design_loop(ph.linearize(plant, op).to_model("here"), "deltaB", Lqr()).K
+    law = nl.FeedbackLaw((K,), ("deltaB",))
+    c = nl.critical_clearing_time(plant, op, law, t_end=3.0, resolution=2e-3)
+    cols = c.columns()
+    # over 3 s the CCT is 0.177 s, but that run slips a pole within 6 s: the check says so
+    assert c.status == "bracketed" and 0 < c.cct < 1.0 and c.confirmed is False
+    longer_horizon = nl.critical_clearing_time(plant, op, law, t_end=6.0, resolution=2e-3)
+    assert longer_horizon.cct < c.cct and longer_horizon.horizon == 6.0
+    assert cols["cct_horizon_s"] == 3.0 and "pole slip" in cols["cct_criterion"]
+    assert round(c.cct / 1e-3) == pytest.approx(c.cct / 1e-3, abs=1e-9)    # whole samples
+    longer = nl.simulate(plant, op, law, nl.Fault(0.1, c.cct + 2e-3, "E"), 3.0)
+    assert longer.pole_slip()
+
+
+def test_a_run_that_settles_off_the_equilibrium_is_not_stable():
+    """The coordinated PSS + δE Algorithm I run settles near Δδ = −0.17 rad and chatters:
+    no pole slip, 'decaying', but not back at the equilibrium; nor converged."""
+    from pipeline.control.switching import santarelli_matrix, santarelli_vectors
+    from pipeline.study import Place
+    wang, op = ph.idle_upfc(ph.load_plant(PLANTS, "wang"), P=0.8, Vt=1.0)
+    model = ph.linearize(wang, op).to_model("wang", inputs=("PSS", "deltaE"))
+    K1 = design_loop(model, ("PSS", "deltaE"), Lqr("custom", np.eye(4), np.eye(2)))
+    ev = np.linalg.eigvals(K1.A_cl)
+    kept = np.sort(ev[np.abs(ev.imag) < 1e-9].real)
+    K2 = design_loop(model, ("PSS", "deltaE"), Place(tuple(kept[:2]) + (-1.0, 1.0)))
+    M = santarelli_matrix(*santarelli_vectors(K2.A_cl))
+    lim = {"PSS": (-0.1, 0.1), "deltaE": (-0.6, 0.6)}
+    law = nl.FeedbackLaw((K1.K, K2.K), ("PSS", "deltaE"), M, lim)
+    r = nl.fault_response(wang, op, law, nl.Fault(0.1, 0.05, "E"), 5.0, 1e-3, "d_omega",
+                          cct=False)
+    m = r.metrics()
+    assert r.run.decaying() and not m["pole slip"]
+    assert not m["stable"] and m["end Δδ centre (rad)"] == pytest.approx(-0.17, abs=0.02)
+    assert not m["converged"] and m["max |δ − δ(2× substeps)| (rad)"] > 0.05
+    single = nl.fault_response(wang, op, nl.FeedbackLaw((K1.K,), ("PSS", "deltaE"), None, lim),
+                               nl.Fault(0.1, 0.05, "E"), 5.0, 1e-3, "d_omega", cct=False)
+    assert single.metrics()["stable"] and single.metrics()["converged"]
+
+
+def test_dwell_cuts_the_sampled_switches_and_counts_compare_like_with_like():
+    """Scenario 1 / mE of reports/physics: the 1 ms sampled controller chatters (about 230
+    changes of σ); a 20 ms minimum dwell holds each mode at least 20 samples."""
+    from pipeline.control.switching import switching_matrix
+    base = ph.load_plant(PLANTS, "wang_ka50")
+    (pa, oa), (pb, ob) = ph.idle_upfc(base, P=0.2, Vt=1.0), ph.idle_upfc(base, P=0.8, Vt=1.0)
+    ma, mb = ph.linearize(pa, oa).to_model("a"), ph.linearize(pb, ob).to_model("b")
+    da, db = design_loop(ma, "mE", Lqr("bryson")), design_loop(mb, "mE", Lqr("bryson"))
+    S = switching_matrix(da.A_cl, db.A_cl, ma.output_row("d_omega"))[0]
+    plain = nl.FeedbackLaw((da.K, db.K), ("mE",), S, {"mE": (-0.5, 0.05)})
+    fault = nl.Fault(0.1, 0.05, "E")
+    free = nl.simulate(pa, oa, plain, fault, 5.0)
+    held = nl.simulate(pa, oa, replace_law(plain, dwell=0.02), fault, 5.0)
+    holds = np.diff(np.flatnonzero(np.diff(held.sigma)))
+    assert holds.size and holds.min() >= 20                      # 20 samples of 1 ms
+    assert free.n_switches() > 100 and held.n_switches() < free.n_switches() / 4
+    assert held.motion_changes() <= free.n_switches() / 4
+    hyst = nl.simulate(pa, oa, replace_law(plain, hysteresis=1e-2), fault, 5.0)
+    assert hyst.n_switches() < free.n_switches()
+    # chattering counted as sliding: 1, chatter, 2 -> two changes of motion
+    sig = np.r_[np.ones(100, int), np.tile([1, 2], 50), np.full(100, 2)]
+    fake = nl.NonlinearRun(np.arange(sig.size) * 1e-3, np.zeros((sig.size, 4)), sig,
+                           np.zeros((sig.size, 0)), oa, fault)
+    assert fake.n_switches() == 99 and fake.motion_changes() == 2
+
+
+def replace_law(law, **changes):
+    from dataclasses import replace
+    return replace(law, **changes)

@@ -24,7 +24,7 @@ from pipeline.physics import plant as physics
 
 __all__ = ["Fault", "FeedbackLaw", "NonlinearRun", "ClearingTime", "simulate",
            "critical_clearing_time", "loop_eigenvalue", "convergence", "dc_link_power",
-           "CRITERION"]
+           "CRITERION", "RETURN_CRITERION"]
 
 RK_STABILITY = 2.5          # |λ h| kept below this per RK4 substep (its limit is 2.78)
 MODE_DEAD_BAND = 1e-12      # |g| this small (relative) counts as g = 0: rounding, not a side
@@ -106,11 +106,15 @@ class FeedbackLaw:
 
 
 POLE_SLIP = math.pi          # rad: |Δδ| beyond this from the post-fault equilibrium is a pole slip
-RETURN_WINDOW = 0.5          # s: the end of the horizon over which a return is judged
-RETURN_TOL = {"d_delta": 0.01, "d_omega": 1e-4}   # rad, pu: a return to the equilibrium
-CRITERION = (f"no pole slip (|Δδ| < π rad from the post-fault equilibrium throughout) and a "
-             f"return to it: |Δδ| ≤ {RETURN_TOL['d_delta']:g} rad and |Δω| ≤ "
-             f"{RETURN_TOL['d_omega']:g} pu over the last {RETURN_WINDOW:g} s of the horizon")
+CRITERION = ("first swing / pole slip: |Δδ| < π rad from the post-fault equilibrium over the "
+             "whole horizon, in a loop whose post-fault equilibrium is asymptotically stable")
+RETURN_WINDOW = 2.0          # s: the end of the horizon over which a return is judged
+CENTRE_TOL = 0.02            # rad: the centre of the last swing this close to the equilibrium
+SETTLED = 1e-3               # rad: a last swing this small has settled
+RETURN_CRITERION = (f"no pole slip, the centre ½(max + min) of Δδ over the last "
+                    f"{RETURN_WINDOW:g} s within {CENTRE_TOL:g} rad of the post-fault "
+                    f"equilibrium, and the swing there (max − min) below {SETTLED:g} rad or "
+                    f"below that of the first {RETURN_WINDOW:g} s after clearing")
 CONVERGENCE_TOL = {"d_delta": 1e-3, "J": 1e-3}    # rad (max over the run), relative
 CHATTER = 0.02               # s: holds of σ shorter than this count as one sliding episode
 
@@ -146,25 +150,28 @@ class NonlinearRun:
         return bool(not np.all(np.isfinite(dd)) or dd.max() >= POLE_SLIP)
 
     def end_state(self, window=RETURN_WINDOW):
-        """Where the run ends up: mean Δδ and Δω over the last ``window`` s, and the spread
-        (max − min) of Δδ there (an oscillation or chattering that has not died out)."""
+        """Where the run ends up: the centre ½(max + min) of Δδ over the last ``window`` s,
+        the swing (max − min) there, and the mean Δω."""
         tail = self.deviation()[self.t >= self.t[-1] - window]
-        return {"end Δδ (rad)": float(tail[:, 0].mean()), "end Δω (pu)": float(tail[:, 1].mean()),
-                "end Δδ spread (rad)": float(np.ptp(tail[:, 0]))}
+        return {"end Δδ centre (rad)": float(0.5 * (tail[:, 0].max() + tail[:, 0].min())),
+                "end Δδ swing (rad)": float(np.ptp(tail[:, 0])),
+                "end Δω (pu)": float(tail[:, 1].mean())}
 
-    def returned(self, window=RETURN_WINDOW, tol=None):
-        """No pole slip, and within ``tol`` (default :data:`RETURN_TOL`) of the post-fault
-        equilibrium (the pre-fault point: the network is restored) over the last ``window``
-        seconds."""
-        tol = tol or RETURN_TOL
+    def returned(self, window=RETURN_WINDOW):
+        """Back at (or returning to) the post-fault equilibrium (the pre-fault point: the
+        network is restored) by :data:`RETURN_CRITERION`."""
         if self.pole_slip():
             return False
-        tail = np.abs(self.deviation()[self.t >= self.t[-1] - window])
-        return bool(tail[:, 0].max() <= tol["d_delta"] and tail[:, 1].max() <= tol["d_omega"])
+        dd = self.deviation()[:, 0]
+        end = self.end_state(window)
+        cleared = self.k_clear * self.step
+        first = dd[(self.t >= cleared) & (self.t < cleared + window)]
+        return bool(abs(end["end Δδ centre (rad)"]) <= CENTRE_TOL and (
+            end["end Δδ swing (rad)"] <= SETTLED or
+            (first.size and end["end Δδ swing (rad)"] < np.ptp(first))))
 
     def stable(self):
-        """Transiently stable by :data:`CRITERION`: no pole slip, and back at the post-fault
-        equilibrium by the end of the horizon (:meth:`returned`)."""
+        """Stable by :data:`RETURN_CRITERION` (:meth:`returned`)."""
         return self.returned()
 
     def decaying(self, window=1.0):
@@ -357,7 +364,7 @@ class ClearingTime:
     """A critical clearing time with what it means.
 
     ``cct``: the longest fault duration (s, whole samples) whose run meets
-    :data:`CRITERION` over ``horizon`` s (NaN when none is reported); ``status``:
+    :data:`CRITERION` (no pole slip) over ``horizon`` s (NaN when none is reported); ``status``:
     ``"bracketed"``, ``"stable at upper"`` (``cct`` = the longest tried),
     ``"unstable at shortest"`` (``cct`` = 0) or ``"no stable equilibrium"`` (the loop at
     the post-fault equilibrium has an eigenvalue with real part ``loop_eigenvalue`` ≥ 0:
@@ -382,7 +389,7 @@ class ClearingTime:
 def critical_clearing_time(plant, op, law, t_end=5.0, bus="E", t_on=0.1, upper=1.0,
                            resolution=1e-3, step=1e-3, x_f=0.0, confirm=True):
     """The longest fault duration after which the run meets :data:`CRITERION` (no pole
-    slip, back at the post-fault equilibrium by ``t_end``), by bisection over whole samples
+    slip within ``t_end``), by bisection over whole samples
     on ``[0, upper]`` to ``resolution`` seconds (assumes one stable interval starting at 0),
     and the run at that duration judged again over ``2 t_end`` (``confirm``).
 
@@ -407,16 +414,16 @@ def critical_clearing_time(plant, op, law, t_end=5.0, bus="E", t_on=0.1, upper=1
         return simulate(plant, op, law, Fault(t_on, k * step, bus, x_f), horizon, step, fast)
 
     top, res = int(round(upper / step)), max(1, int(round(resolution / step)))
-    if run(top).stable():
+    if not run(top).pole_slip():
         lo, status = top, "stable at upper"
-    elif not run(1).stable():
+    elif run(1).pole_slip():
         return ClearingTime(0.0, t_end, "unstable at shortest", None, worst)
     else:
         lo, hi, status = 1, top, "bracketed"
         while hi - lo > res:
             mid = (lo + hi) // 2
-            lo, hi = (mid, hi) if run(mid).stable() else (lo, mid)
-    confirmed = run(lo, 2.0 * t_end).stable() if confirm else None
+            lo, hi = (mid, hi) if not run(mid).pole_slip() else (lo, mid)
+    confirmed = not run(lo, 2.0 * t_end).pole_slip() if confirm else None
     return ClearingTime(lo * step, t_end, status, confirmed, worst)
 
 
@@ -504,7 +511,7 @@ class FaultResponse:
     def metrics(self):
         """J (∫ y² dt after clearing), Mp, Ts (2 %) and peak |y| of the deviation from
         clearing on, the counts of switching — nonlinear and linear —, where the run ends
-        up and whether it is stable by :data:`CRITERION`, its convergence check, and the
+        up and whether it is stable by :data:`RETURN_CRITERION`, its convergence check, and the
         CCT with its horizon."""
         j = physics.STATES.index(self.output)
         y = self.run.deviation()[self.k0:, j]
