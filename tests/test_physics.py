@@ -160,13 +160,12 @@ PLANTS = ROOT / "data/physics/plants.toml"
 @pytest.mark.parametrize("compiled", [True, False])
 def test_a_50_ms_fault_lasts_50_samples(plant, compiled):
     """0.1 + 0.05 = 0.15000000000000002: a float gate took a 51st sample."""
-    assert nl.Fault(0.1, 0.05).samples(1e-3) == (100, 150)
     op = ph.operating_point(plant)
     run = lambda d: nl.simulate(plant, op, None, nl.Fault(0.1, d, "E"), 0.3, compiled=compiled)
     fifty, also_fifty, fifty_one = run(0.05), run(0.0499), run(0.051)
-    np.testing.assert_array_equal(fifty.x, also_fifty.x)
+    np.testing.assert_array_equal(fifty.x, also_fifty.x)        # both 50 samples
     assert np.abs(fifty.x - fifty_one.x).max() > 1e-6
-    assert fifty.k_clear == 150
+    assert nl.Fault(0.1, 0.05).samples(1e-3) == (100, 150) and fifty.k_clear == 150
 
 
 def test_linear_prediction_starts_at_the_clearing_instant(plant):
@@ -235,19 +234,20 @@ def test_no_cct_without_a_stable_post_fault_equilibrium(plant):
 
 
 def test_cct_reports_horizon_criterion_and_its_check_at_twice_the_horizon(plant):
+    """By pole slip alone the CCT was 0.177 s over 3 s and shrank with the horizon (the runs
+    above 0.063 s swing up and slip later); by return it is the same over 3, 6 and 12 s."""
     op = ph.operating_point(plant)
     K = design_loop(ph.linearize(plant, op).to_model("here"), "deltaB", Lqr()).K
     law = nl.FeedbackLaw((K,), ("deltaB",))
     c = nl.critical_clearing_time(plant, op, law, t_end=3.0, resolution=2e-3)
     cols = c.columns()
-    # over 3 s the CCT is 0.177 s, but that run slips a pole within 6 s: the check says so
-    assert c.status == "bracketed" and 0 < c.cct < 1.0 and c.confirmed is False
-    longer_horizon = nl.critical_clearing_time(plant, op, law, t_end=6.0, resolution=2e-3)
-    assert longer_horizon.cct < c.cct and longer_horizon.horizon == 6.0
-    assert cols["cct_horizon_s"] == 3.0 and "pole slip" in cols["cct_criterion"]
+    assert c.status == "bracketed" and 0 < c.cct < 1.0 and c.confirmed is True
+    assert cols["cct_horizon_s"] == 3.0 and cols["cct_criterion"] == nl.CRITERION
     assert round(c.cct / 1e-3) == pytest.approx(c.cct / 1e-3, abs=1e-9)    # whole samples
     longer = nl.simulate(plant, op, law, nl.Fault(0.1, c.cct + 2e-3, "E"), 3.0)
-    assert longer.pole_slip()
+    assert not longer.stable() and not longer.pole_slip()    # swinging up, not yet slipped
+    far = nl.critical_clearing_time(plant, op, law, t_end=12.0, resolution=2e-3, confirm=False)
+    assert far.horizon == 12.0 and abs(far.cct - c.cct) <= 2e-3
 
 
 def test_a_run_that_settles_off_the_equilibrium_is_not_stable():

@@ -219,3 +219,31 @@ def test_a_point_where_the_arithmetic_fails_is_a_row_too(sweep_file):
     sweep.grid["M"] = [0.0]                     # no inertia: the model divides by M
     table, _ = run_sweep(sweep, workers=0)
     assert table.error.str.contains("machine.M = 0 must be positive").all() and len(table) == 4
+
+
+def test_the_sweep_cct_is_the_physics_cct_with_horizon_criterion_and_check(sweep_file):
+    """Issue 24: the sweep's CCT columns come from nonlinear.critical_clearing_time, with the
+    horizon, the criterion, the status and the check at twice the horizon beside them."""
+    from pipeline.physics import nonlinear
+    from pipeline.physics.plant import load_plant
+    from pipeline.sweep.spec import tasks
+    from pipeline.sweep.task import _gain, _plant_at, evaluate, task_spec
+    text = sweep_file.read_text().replace("[faults]\nclearing = [0.05]\nhorizon = 2.0",
+                                          "[faults]\nclearing = [0.05]\ncct = true\nhorizon = 2.5")
+    sweep_file.write_text(text)
+    sweep = load_sweep(sweep_file)
+    base = load_plant(ROOT / "data/physics/plants.toml", "wang_ka50")
+    _, point, inp, pair = next(t for t in tasks(sweep) if t[2] == "deltaE")
+    spec = task_spec(sweep, base, point, inp, pair)
+    row = evaluate(spec, base)
+    assert row["error"] == "" and row["cct_horizon_s"] == 2.5
+    assert row["cct_criterion"] == nonlinear.CRITERION
+    for name in ("master", "alternate", "switched"):
+        assert row[f"CCT {name} status"] in ("bracketed", "stable at upper",
+                                             "unstable at shortest", "no stable equilibrium")
+        assert f"CCT {name} holds at 2x horizon" in row
+    plant, op = _plant_at(base, point)
+    k1 = _gain(base, spec["pair"]["master"], point, inp)
+    law = nonlinear.FeedbackLaw((k1,), (inp,), None, {inp: tuple(spec["limits"][inp])})
+    direct = nonlinear.critical_clearing_time(plant, op, law, t_end=2.5, resolution=2e-3)
+    assert (row["CCT master"], row["CCT master status"]) == (direct.cct, direct.status)

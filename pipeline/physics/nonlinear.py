@@ -106,15 +106,17 @@ class FeedbackLaw:
 
 
 POLE_SLIP = math.pi          # rad: |Δδ| beyond this from the post-fault equilibrium is a pole slip
-CRITERION = ("first swing / pole slip: |Δδ| < π rad from the post-fault equilibrium over the "
-             "whole horizon, in a loop whose post-fault equilibrium is asymptotically stable")
 RETURN_WINDOW = 2.0          # s: the end of the horizon over which a return is judged
 CENTRE_TOL = 0.02            # rad: the centre of the last swing this close to the equilibrium
+CENTRE_SHARE = 0.25          #      (or within this share of the swing: large swings are lopsided)
 SETTLED = 1e-3               # rad: a last swing this small has settled
-RETURN_CRITERION = (f"no pole slip, the centre ½(max + min) of Δδ over the last "
-                    f"{RETURN_WINDOW:g} s within {CENTRE_TOL:g} rad of the post-fault "
-                    f"equilibrium, and the swing there (max − min) below {SETTLED:g} rad or "
-                    f"below that of the first {RETURN_WINDOW:g} s after clearing")
+RETURN_CRITERION = (f"no pole slip (|Δδ| < π rad from the post-fault equilibrium throughout), "
+                    f"the centre ½(max + min) of Δδ over the last {RETURN_WINDOW:g} s within "
+                    f"{CENTRE_TOL:g} rad (or {CENTRE_SHARE:g} of the swing there) of the "
+                    f"post-fault equilibrium, and that swing (max − min) below {SETTLED:g} rad "
+                    f"or below the swing of the first {RETURN_WINDOW:g} s after clearing")
+CRITERION = ("return to the post-fault equilibrium within the horizon (" + RETURN_CRITERION +
+             "), in a loop whose post-fault equilibrium is asymptotically stable")
 CONVERGENCE_TOL = {"d_delta": 1e-3, "J": 1e-3}    # rad (max over the run), relative
 CHATTER = 0.02               # s: holds of σ shorter than this count as one sliding episode
 
@@ -166,7 +168,8 @@ class NonlinearRun:
         end = self.end_state(window)
         cleared = self.k_clear * self.step
         first = dd[(self.t >= cleared) & (self.t < cleared + window)]
-        return bool(abs(end["end Δδ centre (rad)"]) <= CENTRE_TOL and (
+        swing = end["end Δδ swing (rad)"]
+        return bool(abs(end["end Δδ centre (rad)"]) <= max(CENTRE_TOL, CENTRE_SHARE * swing) and (
             end["end Δδ swing (rad)"] <= SETTLED or
             (first.size and end["end Δδ swing (rad)"] < np.ptp(first))))
 
@@ -364,7 +367,7 @@ class ClearingTime:
     """A critical clearing time with what it means.
 
     ``cct``: the longest fault duration (s, whole samples) whose run meets
-    :data:`CRITERION` (no pole slip) over ``horizon`` s (NaN when none is reported); ``status``:
+    :data:`CRITERION` (:meth:`NonlinearRun.stable`) over ``horizon`` s (NaN when none is reported); ``status``:
     ``"bracketed"``, ``"stable at upper"`` (``cct`` = the longest tried),
     ``"unstable at shortest"`` (``cct`` = 0) or ``"no stable equilibrium"`` (the loop at
     the post-fault equilibrium has an eigenvalue with real part ``loop_eigenvalue`` ≥ 0:
@@ -388,8 +391,8 @@ class ClearingTime:
 
 def critical_clearing_time(plant, op, law, t_end=5.0, bus="E", t_on=0.1, upper=1.0,
                            resolution=1e-3, step=1e-3, x_f=0.0, confirm=True):
-    """The longest fault duration after which the run meets :data:`CRITERION` (no pole
-    slip within ``t_end``), by bisection over whole samples
+    """The longest fault duration after which the run meets :data:`CRITERION`
+    (:meth:`NonlinearRun.stable` over ``t_end``), by bisection over whole samples
     on ``[0, upper]`` to ``resolution`` seconds (assumes one stable interval starting at 0),
     and the run at that duration judged again over ``2 t_end`` (``confirm``).
 
@@ -414,16 +417,16 @@ def critical_clearing_time(plant, op, law, t_end=5.0, bus="E", t_on=0.1, upper=1
         return simulate(plant, op, law, Fault(t_on, k * step, bus, x_f), horizon, step, fast)
 
     top, res = int(round(upper / step)), max(1, int(round(resolution / step)))
-    if not run(top).pole_slip():
+    if run(top).stable():
         lo, status = top, "stable at upper"
-    elif run(1).pole_slip():
+    elif not run(1).stable():
         return ClearingTime(0.0, t_end, "unstable at shortest", None, worst)
     else:
         lo, hi, status = 1, top, "bracketed"
         while hi - lo > res:
             mid = (lo + hi) // 2
-            lo, hi = (mid, hi) if not run(mid).pole_slip() else (lo, mid)
-    confirmed = not run(lo, 2.0 * t_end).pole_slip() if confirm else None
+            lo, hi = (mid, hi) if run(mid).stable() else (lo, mid)
+    confirmed = run(lo, 2.0 * t_end).stable() if confirm else None
     return ClearingTime(lo * step, t_end, status, confirmed, worst)
 
 
