@@ -326,12 +326,14 @@ trusted = sw[sw["converged"] & sw["stable"]]
 open_loop = {f"{load} (wang_ka50)": nonlinear.loop_eigenvalue(plants[load], ops[load], None)
              for load in LOADS}
 open_loop["P = 0.8 (wang)"] = nonlinear.loop_eigenvalue(wang, wang_op, None)
-reported = [(plants[SCENARIOS[sc][0]], r.run) for (sc, _, _), r in responses.items()] + \
-    [(plants[SCENARIOS[sc][0]], r.run) for (sc, _), r in dwelled.items()] + \
-    [(wang, r.run) for r in coord.values()]
-dc_peak = max(float(np.abs(nonlinear.dc_link_power(p, run)).max()) for p, run in reported)
-dc_peak_cleared = max(float(np.abs(nonlinear.dc_link_power(p, run)[run.k_clear:]).max())
-                      for p, run in reported)
+reported = [(plants[SCENARIOS[sc][0]], r) for (sc, _, _), r in responses.items()] + \
+    [(plants[SCENARIOS[sc][0]], r) for (sc, _), r in dwelled.items()] + \
+    [(wang, r) for r in coord.values()]
+dc = [(np.abs(nonlinear.dc_link_power(p, r.run)), r) for p, r in reported]
+dc_peak = max(float(P.max()) for P, _ in dc)
+dc_peak_trusted = max(float(P.max()) for P, r in dc
+                      if r.run.stable() and nonlinear.convergence(r.run, r.fine, OUTPUT)["converged"])
+dc_peak_cleared = max(float(P[r.run.k_clear:].max()) for P, r in dc)
 unconverged = [f"{r['scenario']}/{r['input']}/{r['controller']}"
                for r in perf.to_dict("records") if not r["converged"]]
 unstable = [f"{r['scenario']}/{r['input']}/{r['controller']} (ends at Δδ = "
@@ -383,8 +385,10 @@ findings = [
         for r in coord_table.to_dict("records")) + ".",
     "- **Modelling assumptions that drive these results:** (1) the DC-link voltage is held "
     "at Vdc (no DC capacitor dynamics): the converters then exchange real power with the "
-    f"network freely — up to {dc_peak:.3g} pu in the runs reported ({dc_peak_cleared:.3g} pu "
-    "after clearing), where a real UPFC's DC link balances the two converters; (2) the "
+    f"network freely — the DC link supplies up to {dc_peak:.3g} pu of real power in the runs "
+    f"reported ({dc_peak_cleared:.3g} pu after clearing; {dc_peak_trusted:.3g} pu in the "
+    "stable, converged ones), where a real UPFC's DC link must balance the two converters "
+    "and its voltage would sag; (2) the "
     "converter angles δE, δB are measured in the rotor's d–q frame (they turn with δ), not "
     "against a fixed network reference or the bus voltage, so a held angle is a voltage that "
     "swings with the rotor.",
