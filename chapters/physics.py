@@ -385,7 +385,7 @@ findings = [
         for r in coord_table.to_dict("records")) + ".",
     "- **Modelling assumptions that drive these results:** (1) the DC-link voltage is held "
     "at Vdc (no DC capacitor dynamics): the converters then exchange real power with the "
-    f"network freely — the DC link supplies up to {dc_peak:.3g} pu of real power in the runs "
+    f"network freely — the DC link supplies or absorbs up to {dc_peak:.3g} pu of real power in the runs "
     f"reported ({dc_peak_cleared:.3g} pu after clearing; {dc_peak_trusted:.3g} pu in the "
     "stable, converged ones), where a real UPFC's DC link must balance the two converters "
     "and its voltage would sag; (2) the "
