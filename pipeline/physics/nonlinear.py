@@ -168,10 +168,10 @@ class NonlinearRun:
         end = self.end_state(window)
         cleared = self.k_clear * self.step
         first = dd[(self.t >= cleared) & (self.t < cleared + window)]
-        swing = end["end Δδ swing (rad)"]
-        return bool(abs(end["end Δδ centre (rad)"]) <= max(CENTRE_TOL, CENTRE_SHARE * swing) and (
-            end["end Δδ swing (rad)"] <= SETTLED or
-            (first.size and end["end Δδ swing (rad)"] < np.ptp(first))))
+        swing, centre = end["end Δδ swing (rad)"], end["end Δδ centre (rad)"]
+        centred = abs(centre) <= max(CENTRE_TOL, CENTRE_SHARE * swing)
+        dying = swing <= SETTLED or bool(first.size and swing < np.ptp(first))
+        return bool(centred and dying)
 
     def stable(self):
         """Stable by :data:`RETURN_CRITERION` (:meth:`returned`)."""
