@@ -114,7 +114,8 @@ RETURN_CRITERION = (f"no pole slip (|Δδ| < π rad from the post-fault equilibr
                     f"the centre ½(max + min) of Δδ over the last {RETURN_WINDOW:g} s within "
                     f"{CENTRE_TOL:g} rad (or {CENTRE_SHARE:g} of the swing there) of the "
                     f"post-fault equilibrium, and that swing (max − min) below {SETTLED:g} rad "
-                    f"or below the swing of the first {RETURN_WINDOW:g} s after clearing")
+                    f"or below the swing of the first {RETURN_WINDOW:g} s after clearing (on "
+                    "a shorter horizon, windows of half the time after clearing)")
 CRITERION = ("return to the post-fault equilibrium within the horizon (" + RETURN_CRITERION +
              "), in a loop whose post-fault equilibrium is asymptotically stable")
 CONVERGENCE_TOL = {"d_delta": 1e-3, "J": 1e-3}    # rad (max over the run), relative
@@ -161,12 +162,14 @@ class NonlinearRun:
 
     def returned(self, window=RETURN_WINDOW):
         """Back at (or returning to) the post-fault equilibrium (the pre-fault point: the
-        network is restored) by :data:`RETURN_CRITERION`."""
+        network is restored) by :data:`RETURN_CRITERION`. On a horizon shorter than two
+        windows after clearing, the window is half of what is left (the two never overlap)."""
         if self.pole_slip():
             return False
         dd = self.deviation()[:, 0]
-        end = self.end_state(window)
         cleared = self.k_clear * self.step
+        window = min(window, 0.5 * (self.t[-1] - cleared))
+        end = self.end_state(window)
         first = dd[(self.t >= cleared) & (self.t < cleared + window)]
         swing, centre = end["end Δδ swing (rad)"], end["end Δδ centre (rad)"]
         centred = abs(centre) <= max(CENTRE_TOL, CENTRE_SHARE * swing)
