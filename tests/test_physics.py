@@ -304,3 +304,13 @@ def test_dwell_cuts_the_sampled_switches_and_counts_compare_like_with_like():
 def replace_law(law, **changes):
     from dataclasses import replace
     return replace(law, **changes)
+
+
+def test_a_cct_that_moves_with_the_horizon_is_flagged():
+    """The textbook machine, inputs held (swing mode -0.036 1/s): by pole slip its CCT was
+    0.162 s over 2.5 s and 0.133 s over 5 s, unflagged; the check at twice the horizon now
+    says it does not hold."""
+    p = ph.load_plant(PLANTS, "textbook_smib")
+    op = ph.operating_point(p)
+    c = nl.critical_clearing_time(p, op, None, t_end=2.5, bus="terminal")
+    assert c.status == "bracketed" and c.confirmed is False and c.cct < 0.133
