@@ -1,0 +1,131 @@
+"""Cases on ANDES with our UPFC: the SMIB + UPFC of :mod:`pipeline.physics.plant` rebuilt
+in ANDES (the validation), and the bundled cases (Kundur's two-area system, IEEE 14/39)
+with a UPFC on a chosen line.
+
+Every function returns an ``andes.System`` whose power flow has been run and whose dynamic
+model has been initialized (``TDS.init``), ready for :func:`pipeline.physics.grid.linear.linear_model`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pipeline.errors import PipelineError
+from pipeline.physics.grid.upfc_model import new_system
+
+__all__ = ["GridError", "BUNDLED", "smib_upfc_case", "bundled_case", "add_upfc", "solve",
+           "idle_settings"]
+
+# name -> (raw or single file, dyr or None), paths inside andes.get_case
+BUNDLED = {
+    "kundur_full": ("kundur/kundur.raw", "kundur/kundur_full.dyr"),
+    "ieee14": ("ieee14/ieee14.raw", "ieee14/ieee14.dyr"),
+    "ieee39": ("ieee39/ieee39.raw", "ieee39/ieee39.dyr"),
+}
+
+
+ANDES_EPS = 1e-8        # what ANDES's Line adds to r and x
+
+
+class GridError(PipelineError):
+    """A grid case that cannot be built, solved or initialized."""
+
+
+def solve(ss, where="case", tol=1e-11):
+    """Power flow (to ``tol``: ANDES's default of 1e-6 would move the operating point by
+    about as much), then the dynamic initialization."""
+    ss.PFlow.config.tol = tol
+    if not ss.PFlow.run():
+        raise GridError(f"{where}: ANDES power flow did not converge")
+    ss.TDS.init()
+    if not getattr(ss.TDS, "initialized", True):
+        raise GridError(f"{where}: ANDES could not initialize the dynamic model")
+    return ss
+
+
+def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=True):
+    """The SMIB + UPFC of ``plant`` at ``op`` in ANDES, power flow run and initialized.
+
+    Buses: 1 the machine's terminal (PV: ``P``, ``Vt`` of ``op``), 2 bus E, 3 the infinite
+    bus (Slack, no machine). Lines ``x_tE`` (1–2) and ``x_B + x_BV`` (2–3, the UPFC's line),
+    no resistance or charging (ANDES's 1e-8 offsets taken
+    off). GENROU with negligible sub-transient and q-axis constants +
+    SEXS, as :mod:`pipeline.physics.andes_smib`. The UPFC's network angles are the plant's
+    rotor-frame angles turned by ``δ0 − π/2`` (the rotor angle of ``op``); with
+    ``rotor_frame`` (the SMIB's choice) they then turn with the rotor (model ``UPFCR``).
+    """
+    if plant.upfc is None:
+        raise GridError("smib_upfc_case needs a plant with a UPFC")
+    m, e, n, up = plant.machine, plant.exciter, plant.network, plant.upfc
+    ss = new_system()
+    ss.add("Bus", dict(idx=1, name="gen", Vn=110.0))
+    ss.add("Bus", dict(idx=2, name="E", Vn=110.0))
+    ss.add("Bus", dict(idx=3, name="inf", Vn=110.0))
+    # ANDES's Line adds 1e-8 to r and x (1/(r + 1e-8 + j(x + 1e-8))): taken off here
+    ss.add("Line", dict(idx="LtE", bus1=1, bus2=2, r=-ANDES_EPS, x=n.xtE - ANDES_EPS, b=0.0,
+                        fn=f))
+    ss.add("Line", dict(idx="LB", bus1=2, bus2=3, r=-ANDES_EPS, x=n.xB + n.xBV - ANDES_EPS,
+                        b=0.0, fn=f))
+    ss.add("Slack", dict(idx="S3", bus=3, v0=n.Vb, a0=0.0))
+    ss.add("PV", dict(idx="PV1", bus=1, p0=float(op.P), v0=float(op.Vt)))
+    eps = fast_time_constant
+    ss.add("GENROU", dict(idx="G1", bus=1, gen="PV1", fn=f, M=m.M, D=m.D,
+                          ra=0.0, xl=0.0, xd=m.xd, xq=m.xq, xd1=m.xd1,
+                          xq1=0.5 * (m.xd1 + m.xq), xd2=0.9 * m.xd1,
+                          xq2=0.9 * m.xd1, Td10=m.Td0,
+                          Td20=eps, Tq10=eps, Tq20=eps, S10=0.0, S12=1.0))
+    ss.add("SEXS", dict(idx="E1", syn="G1", TATB=1.0, TB=1.0, K=e.KA, TE=e.TA,
+                        EMIN=-99.0, EMAX=99.0))
+    turn = float(op.x[0]) - math.pi / 2
+    dev = dict(idx="U1", line="LB", xE=n.xE, Vdc=up.Vdc, mE0=float(op.u[0]),
+               dE0=float(op.u[1]) + turn, mB0=float(op.u[2]), dB0=float(op.u[3]) + turn)
+    ss.add("UPFC", dev)
+    if rotor_frame:
+        ss.add("UPFCR", dict(idx="U1R", upfc="U1", syn="G1"))
+    ss.setup()
+    return solve(ss, plant.source or plant.name or "SMIB")
+
+
+def bundled_case(name, *, setup=True):
+    """One of :data:`BUNDLED` loaded (with our models registered), not yet solved."""
+    import andes
+    if name not in BUNDLED:
+        raise GridError(f"unknown case {name!r} (known: {', '.join(BUNDLED)})")
+    raw, dyr = BUNDLED[name]
+    kw = dict(addfile=andes.get_case(dyr)) if dyr else {}
+    return new_system(andes.get_case(raw), setup=setup, **kw)
+
+
+def idle_settings(ss, line, mB=0.05, Vdc=2.0):
+    """Converter settings that leave a UPFC on ``line`` nearly idle at ``ss``'s solved power
+    flow (without the UPFC): the shunt converter floats on the sending bus (``V_Et = V1``),
+    the series voltage ``mB Vdc/2`` lags the line current by 90° (no real power, capacitive
+    compensation). Returns ``(mE0, dE0, mB0, dB0)`` in the network frame."""
+    k = ss.Line.idx.v.index(line)
+    b1, b2 = ss.Line.bus1.v[k], ss.Line.bus2.v[k]
+    i1, i2 = ss.Bus.idx.v.index(b1), ss.Bus.idx.v.index(b2)
+    V = ss.Bus.v.v * np.exp(1j * ss.Bus.a.v)
+    z = ss.Line.r.v[k] + 1j * ss.Line.x.v[k]
+    i_line = (V[i1] - V[i2]) / z
+    return (2 * abs(V[i1]) / Vdc, float(np.angle(V[i1])), mB,
+            float(np.angle(i_line) - math.pi / 2))
+
+
+def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1"):
+    """Bundled case ``name`` with a UPFC (network frame) on ``line``, solved and initialized.
+
+    ``settings`` = ``(mE0, dE0, mB0, dB0)``; by default :func:`idle_settings` of the case's
+    own power flow (the series source then shifts the flows a little).
+    """
+    if settings is None:
+        base = solve(bundled_case(name), name)
+        if line not in base.Line.idx.v:
+            raise GridError(f"{name}: no line {line!r} (lines: {', '.join(map(str, base.Line.idx.v))})")
+        settings = idle_settings(base, line, mB=mB, Vdc=Vdc)
+    ss = bundled_case(name, setup=False)
+    mE0, dE0, mB0, dB0 = settings
+    ss.add("UPFC", dict(idx=idx, line=line, xE=xE, Vdc=Vdc, mE0=mE0, dE0=dE0, mB0=mB0,
+                        dB0=dB0))
+    ss.setup()
+    return solve(ss, name)

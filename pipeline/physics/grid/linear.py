@@ -1,0 +1,284 @@
+"""Linear models of an ANDES case with a UPFC's inputs:
+``dx/dt = A x + B u``, ``z = C x + D u`` around the initialized operating point.
+
+ANDES writes its DAE as ``T dx/dt = f(x, y)``, ``0 = g(x, y)``; our UPFC's inputs are
+algebraic variables with equations ``u0 − u = 0`` (:mod:`pipeline.physics.grid.upfc_model`),
+so with ``e_u`` their unit columns in ``g``:
+
+    A = T⁻¹ (f_x − f_y g_y⁻¹ g_x),   B = T⁻¹ (0 − f_y g_y⁻¹ e_u),
+
+from ANDES's own Jacobians (states with a zero time constant are folded into the algebraic
+set, as ANDES's eigenvalue routine does). The algebraic response ``δy = −g_y⁻¹(g_x δx +
+e_u δu)`` gives the outputs: bus voltages and angles, bus frequency deviations
+(``dθ/dt / ω0``, without the feed-through of input rates), active power of lines (the UPFC's
+series source included on its line), and any state (rotor speeds).
+
+:func:`fd_input_columns` checks B independently: it perturbs the input's set-point, solves
+ANDES's algebraic equations again at the same state (Newton on ANDES's residuals) and takes
+central differences of ANDES's ``f``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from pipeline.control.model import Model
+from pipeline.physics.grid.cases import GridError
+
+__all__ = ["GridLinearization", "linearize_case", "linear_model", "state_names",
+           "upfc_inputs", "fd_input_columns", "INPUT_VARS"]
+
+INPUT_VARS = ("mE", "dE", "mB", "dB")
+UPFC_MODELS = ("UPFC",)
+
+
+@dataclass(frozen=True)
+class GridLinearization:
+    """A case's linear model: ``model`` (A, B, state and input names) and outputs."""
+
+    model: Model
+    C: np.ndarray
+    D: np.ndarray
+    outputs: tuple
+    x0: np.ndarray                # the operating point's states (ANDES order, kept states)
+    seconds: float                # time to build (Jacobians → A, B, C)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def A(self):
+        return self.model.A
+
+    @property
+    def B(self):
+        return self.model.B
+
+    def mode(self, f_hz, tol=0.15):
+        """The eigenvalue of A whose frequency is nearest ``f_hz`` (within ``tol`` Hz)."""
+        mu = np.linalg.eigvals(self.A)
+        mu = mu[mu.imag > 0]
+        k = np.argmin(np.abs(mu.imag / (2 * math.pi) - f_hz))
+        if abs(mu[k].imag / (2 * math.pi) - f_hz) > tol:
+            raise GridError(f"no mode within {tol} Hz of {f_hz} Hz")
+        return mu[k]
+
+    def controllability(self, mu):
+        """|wᵀ b| of mode ``mu`` (left eigenvector w normalized with its right one, wᵀv = 1)
+        for each input: the modal controllability. Returns ``{input: value}``."""
+        lam, W, V = _eig_lr(self.A)
+        k = np.argmin(np.abs(lam - mu))
+        w = W[:, k] / (W[:, k] @ V[:, k])
+        return {name: float(abs(w @ self.B[:, j])) for j, name in enumerate(self.model.inputs)}
+
+
+def _eig_lr(A):
+    import scipy.linalg as sla
+    lam, W, V = sla.eig(A, left=True, right=True)
+    return lam, W.conj(), V
+
+
+def _csc(m):
+    """kvxopt spmatrix -> scipy csc."""
+    I, J, V = np.array(m.I).ravel(), np.array(m.J).ravel(), np.array(m.V).ravel()
+    return sp.csc_matrix((V, (I, J)), shape=m.size)
+
+
+def state_names(ss):
+    """State names ``"GENROU 1 omega"`` (model, device idx, variable), in ANDES's order."""
+    names = [None] * ss.dae.n
+    for mname, mdl in ss.models.items():
+        if mdl.n == 0:
+            continue
+        for var in mdl.states.values():
+            for i, addr in enumerate(np.asarray(var.a, dtype=int)):
+                names[addr] = f"{mname} {mdl.idx.v[i]} {var.name}"
+    return names
+
+
+def upfc_inputs(ss):
+    """``[(name, y address)]`` of every UPFC input (``"UPFC_1 mE"`` …), devices in order."""
+    out = []
+    for mname in UPFC_MODELS:
+        mdl = ss.models.get(mname)
+        if mdl is None or mdl.n == 0:
+            continue
+        for i, idx in enumerate(mdl.idx.v):
+            for var in INPUT_VARS:
+                out.append((f"{idx} {var}", int(getattr(mdl, var).a[i])))
+    return out
+
+
+def _jacobians(ss):
+    ss.j_update(models=ss.exist.pflow_tds)
+    dae = ss.dae
+    return _csc(dae.fx), _csc(dae.fy), _csc(dae.gx), _csc(dae.gy), np.asarray(dae.Tf, float)
+
+
+def _line_power(ss, line, y):
+    """Active power into ``line`` at its bus1 (pu), the UPFC's series source included,
+    as a function of the algebraic vector ``y``."""
+    L = ss.Line
+    k = L.idx.v.index(line)
+    if L.tap.v[k] != 1.0 or L.phi.v[k] != 0.0:
+        raise GridError(f"line {line!r}: outputs of transformers with a tap are not supported")
+    b1, b2 = L.bus1.v[k], L.bus2.v[k]
+    a1, v1 = int(ss.Bus.a.a[ss.Bus.idx.v.index(b1)]), int(ss.Bus.v.a[ss.Bus.idx.v.index(b1)])
+    a2, v2 = int(ss.Bus.a.a[ss.Bus.idx.v.index(b2)]), int(ss.Bus.v.a[ss.Bus.idx.v.index(b2)])
+    ysr = 1.0 / (L.r.v[k] + 1j * L.x.v[k])
+    ysh = L.g.v[k] / 2 + L.g1.v[k] + 1j * (L.b.v[k] / 2 + L.b1.v[k])
+    series = []
+    for mname in UPFC_MODELS:
+        mdl = ss.models.get(mname)
+        if mdl is None:
+            continue
+        for i in range(mdl.n):
+            if mdl.line.v[i] == line:
+                series.append((mdl, i))
+
+    def power(yv):
+        V1 = yv[v1] * np.exp(1j * yv[a1])
+        V2 = yv[v2] * np.exp(1j * yv[a2])
+        VB = 0.0
+        for mdl, i in series:
+            th = yv[int(mdl.thB.a[i])]
+            VB = VB + mdl.se.v[i] * yv[int(mdl.mB.a[i])] * mdl.Vdc.v[i] / 2 * np.exp(1j * th)
+        i1 = (V1 - V2 - VB) * ysr + V1 * ysh
+        return float((V1 * np.conj(i1)).real)
+
+    return power, [a1, v1, a2, v2] + [int(m.mB.a[i]) for m, i in series] + \
+        [int(m.thB.a[i]) for m, i in series]
+
+
+def linearize_case(ss, *, name="grid", lines=(), buses=None, speeds=True, location=""):
+    """The linear model of an initialized case ``ss`` (see the module's notes).
+
+    Outputs (rows of C, D): ``"Bus B v"``, ``"Bus B a"``, ``"Bus B f"`` (pu frequency
+    deviation) for each bus in ``buses`` (default: all), ``"Line L P"`` for each line in
+    ``lines``, and ``"GENROU g omega"``-style rows for the rotor speeds (``speeds``).
+    """
+    t0 = time.perf_counter()
+    fx, fy, gx, gy, Tf = _jacobians(ss)
+    n, m = fx.shape[0], gy.shape[0]
+    names = state_names(ss)
+    inputs = upfc_inputs(ss)
+    J = sp.bmat([[fx, fy], [gx, gy]], format="csc")
+    diff = np.flatnonzero(Tf != 0)
+    alg = np.concatenate([np.flatnonzero(Tf == 0), n + np.arange(m)])
+    Eu = sp.csc_matrix((np.ones(len(inputs)), ([n + a for _, a in inputs],
+                                               range(len(inputs)))), shape=(n + m, len(inputs)))
+    JDD, JDA = J[diff][:, diff], J[diff][:, alg]
+    JAD, JAA = J[alg][:, diff], J[alg][:, alg]
+    lu = spla.splu(JAA.tocsc())
+    XD = lu.solve(JAD.toarray())                       # g_y⁻¹ g_x (extended)
+    XU = lu.solve(Eu[alg].toarray())                   # g_y⁻¹ e_u
+    iT = 1.0 / Tf[diff]
+    A = iT[:, None] * (JDD.toarray() - JDA @ XD)
+    B = iT[:, None] * (-(JDA @ XU))
+    # algebraic response: rows of alg; y-address a is at position (n_zero + a)
+    nz = len(alg) - m
+
+    def yrow(addr):
+        return -XD[nz + addr], -XU[nz + addr]
+
+    out_names, Crows, Drows = [], [], []
+    w0 = 2 * math.pi * ss.config.freq
+    bus_list = list(ss.Bus.idx.v) if buses is None else list(buses)
+    for b in bus_list:
+        k = ss.Bus.idx.v.index(b)
+        for tag, var in (("v", ss.Bus.v), ("a", ss.Bus.a)):
+            c, d = yrow(int(var.a[k]))
+            out_names.append(f"Bus {b} {tag}")
+            Crows.append(c)
+            Drows.append(d)
+            if tag == "a":
+                out_names.append(f"Bus {b} f")
+                Crows.append(c @ A / w0)
+                Drows.append(c @ B / w0)
+    y0 = np.array(ss.dae.y, dtype=float)
+    for line in lines:
+        power, addrs = _line_power(ss, line, y0)
+        grad = np.zeros(m)
+        for a in addrs:
+            h = 1e-6 * max(1.0, abs(y0[a]))
+            yp, ym = y0.copy(), y0.copy()
+            yp[a] += h
+            ym[a] -= h
+            grad[a] = (power(yp) - power(ym)) / (2 * h)
+        c = -(grad @ XD[nz:])
+        d = -(grad @ XU[nz:])
+        out_names.append(f"Line {line} P")
+        Crows.append(c)
+        Drows.append(d)
+    kept = [names[i] for i in diff]
+    if speeds:
+        for i, s in enumerate(kept):
+            if s.endswith(" omega"):
+                row = np.zeros(len(diff))
+                row[i] = 1.0
+                out_names.append(s)
+                Crows.append(row)
+                Drows.append(np.zeros(len(inputs)))
+    C = np.array(Crows).reshape(len(Crows), len(diff))
+    D = np.array(Drows).reshape(len(Drows), len(inputs))
+    model = Model(name, A, B, tuple(kept), tuple(n_ for n_, _ in inputs),
+                  location or "linearized from ANDES's Jacobians (pipeline.physics.grid)")
+    x0 = np.array(ss.dae.x, dtype=float)[diff]
+    return GridLinearization(model, C, D, tuple(out_names), x0, time.perf_counter() - t0,
+                             {"n_zero_Tf": int(nz)})
+
+
+def linear_model(ss, name="grid", **kw):
+    """The :class:`~pipeline.control.model.Model` (A, B, states, inputs) of ``ss``."""
+    return linearize_case(ss, name=name, **kw).model
+
+
+def fd_input_columns(ss, h=1e-6, tol=1e-12, max_iter=20):
+    """B by central differences of ANDES's residuals: for each UPFC input, its set-point
+    ``u0 ± h`` (the parameter ``mE0`` …), the algebraic equations solved again at the same
+    state by Newton's method on ANDES's ``g``, and ``T⁻¹ (f⁺ − f⁻) / 2h``. Leaves ``ss`` at
+    its operating point. Needs a case without zero time constants."""
+    dae = ss.dae
+    Tf = np.asarray(dae.Tf, float)
+    if np.any(Tf == 0):
+        raise GridError("fd_input_columns: the case has states with zero time constants")
+    models = ss.exist.pflow_tds
+    x0, y0 = np.array(dae.x, float), np.array(dae.y, float)
+    cols = []
+
+    def residuals(y):
+        dae.x[:] = x0
+        dae.y[:] = y
+        ss.vars_to_models()
+        ss.TDS.fg_update(models)
+        return np.array(dae.f, float), np.array(dae.g, float)
+
+    for mname in UPFC_MODELS:
+        mdl = ss.models.get(mname)
+        if mdl is None or mdl.n == 0:
+            continue
+        for i in range(mdl.n):
+            for var in INPUT_VARS:
+                par = getattr(mdl, var + "0")
+                base = par.v[i]
+                fs = []
+                for s in (h, -h):
+                    par.v[i] = base + s
+                    y = y0.copy()
+                    for _ in range(max_iter):
+                        _, g = residuals(y)
+                        if np.max(np.abs(g)) < tol:
+                            break
+                        ss.j_update(models)
+                        y = y - spla.spsolve(_csc(dae.gy), g)
+                    else:
+                        raise GridError("fd_input_columns: Newton did not converge")
+                    fs.append(residuals(y)[0])
+                par.v[i] = base
+                cols.append((fs[0] - fs[1]) / (2 * h) / Tf)
+    residuals(y0)
+    ss.j_update(models)
+    return np.array(cols).T

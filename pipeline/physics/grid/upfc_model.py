@@ -1,0 +1,233 @@
+"""A UPFC as an ANDES model (ANDES 2.0 ships no FACTS device), registered at run time.
+
+Wang's parameterization: a shunt converter behind ``xE`` at the sending bus of a line
+(``V_Et = mE Vdc/2 ∠θE``) and a series voltage source in that line (``V_Bt = mB Vdc/2 ∠θB``,
+a drop in the direction of the line current, as in :mod:`pipeline.physics.plant`)::
+
+    bus1 ──┬── V_Bt ── (the Line's r + jx, its charging) ── bus2
+           x_E
+           V_Et
+
+The series source enters by its power-injection equivalent (Norton): the ANDES ``Line``
+keeps carrying ``(V1 − V2)/z`` and the UPFC adds ``−V_Bt/z`` at bus1 and ``+V_Bt/z`` at bus2
+(``1/z`` the Line's own series admittance ``ghk + j bhk``; the line must not be a transformer with a tap or phase shift).
+The shunt converter draws ``i_E = (V1 − V_Et)/(j xE)`` from bus1.
+
+Inputs are algebraic variables ``mE, dE, mB, dB`` with equations ``u0 − u = 0``, so an
+input's column of B is ``−f_y g_y⁻¹ e_u`` from ANDES's own Jacobians
+(:mod:`pipeline.physics.grid.linear`). Angles:
+
+* ``UPFC``: in the network frame, ``θE = dE``, ``θB = dB``;
+* ``UPFCR``: in the rotor frame of a machine ``syn`` (the SMIB's choice),
+  ``θ = d + δ − δ0`` with ``δ0`` the rotor angle at initialization: the converters turn
+  with the rotor; ``d`` is then the network angle at the operating point.
+
+``Vdc`` is held constant (the large-capacitor limit). ``sh`` / ``se`` (1 or 0) switch the
+shunt / series converter in or out: ``se = 0`` is a STATCOM, ``sh = 0`` an SSSC.
+Not modelled (yet): the DC-link power balance, a PLL, converter current limits.
+
+ANDES is imported only by :func:`register` and the model classes, which are built on first
+use (:func:`model_classes`).
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import logging
+import os
+import sys
+import tempfile
+import types
+
+__all__ = ["MODULE", "MODEL_NAMES", "register", "registered", "pycode_path", "model_classes",
+           "new_system"]
+
+MODULE = "pipeline_grid_upfc"          # the name our models' module has under andes.models
+MODEL_NAMES = ("UPFC", "UPFCR")
+_CLASSES = None
+_PYCODE = None
+
+
+def _build():
+    from andes.core import (ModelData, IdxParam, NumParam, ExtParam, ExtAlgeb, ExtState,
+                            Algeb, ConstService, ExtService, Model)
+
+    class UPFCData(ModelData):
+        def __init__(self):
+            super().__init__()
+            self.line = IdxParam(model="ACLine", mandatory=True,
+                                 info="idx of the Line the series converter sits in "
+                                      "(the shunt converter is at its bus1)")
+            self.xE = NumParam(default=0.1, non_zero=True, info="shunt transformer reactance",
+                               unit="p.u.")
+            self.Vdc = NumParam(default=2.0, non_zero=True, info="DC-link voltage (held)",
+                                unit="p.u.")
+            self.mE0 = NumParam(default=0.0, info="shunt modulation ratio")
+            self.dE0 = NumParam(default=0.0, info="shunt converter angle", unit="rad")
+            self.mB0 = NumParam(default=0.0, info="series modulation ratio")
+            self.dB0 = NumParam(default=0.0, info="series converter angle", unit="rad")
+            self.sh = NumParam(default=1.0, info="1: shunt converter in (0: SSSC)")
+            self.se = NumParam(default=1.0, info="1: series converter in (0: STATCOM)")
+
+    class UPFC(UPFCData, Model):
+        """UPFC, converter angles in the network frame (a ``UPFCR`` on it turns them
+        with a rotor)."""
+
+        def __init__(self, system=None, config=None):
+            UPFCData.__init__(self)
+            Model.__init__(self, system, config)
+            self.group = "Undefined"
+            self.flags.pflow = True
+            self.flags.tds = True
+
+            self.bus1 = ExtParam(model="ACLine", src="bus1", indexer=self.line, vtype=str,
+                                 export=False, info="sending bus")
+            self.bus2 = ExtParam(model="ACLine", src="bus2", indexer=self.line, vtype=str,
+                                 export=False, info="receiving bus")
+            # the line's series admittance as the Line computes it (1/(r + 1e-8 + j(x + 1e-8)))
+            self.gl = ExtService(model="ACLine", src="ghk", indexer=self.line,
+                                 info="line series conductance")
+            self.bl = ExtService(model="ACLine", src="bhk", indexer=self.line,
+                                 info="line series susceptance")
+            self.a1 = ExtAlgeb(model="Bus", src="a", indexer=self.bus1)
+            self.v1 = ExtAlgeb(model="Bus", src="v", indexer=self.bus1)
+            self.a2 = ExtAlgeb(model="Bus", src="a", indexer=self.bus2)
+            self.v2 = ExtAlgeb(model="Bus", src="v", indexer=self.bus2)
+
+            self.mE = Algeb(v_str="mE0", e_str="mE0 - mE", info="shunt modulation ratio")
+            self.dE = Algeb(v_str="dE0", e_str="dE0 - dE", info="shunt converter angle")
+            self.mB = Algeb(v_str="mB0", e_str="mB0 - mB", info="series modulation ratio")
+            self.dB = Algeb(v_str="dB0", e_str="dB0 - dB", info="series converter angle")
+            # network angles of the converter voltages (a UPFCR adds its rotor's turn)
+            self.thE = Algeb(v_str="dE0", e_str="dE - thE", info="shunt voltage angle")
+            self.thB = Algeb(v_str="dB0", e_str="dB - thB", info="series voltage angle")
+
+            kE, kB = "(sh * mE * Vdc / 2)", "(se * mB * Vdc / 2)"
+            p1, p2 = "(a1 - thB)", "(a2 - thB)"
+            # power drawn from each bus (ANDES's sign for bus equations)
+            self.a1.e_str = (f"u * (sh * v1 * {kE} * sin(a1 - thE) / xE"
+                             f" - v1 * {kB} * (gl * cos{p1} + bl * sin{p1}))")
+            self.v1.e_str = (f"u * (sh * (v1**2 - v1 * {kE} * cos(a1 - thE)) / xE"
+                             f" - v1 * {kB} * (gl * sin{p1} - bl * cos{p1}))")
+            self.a2.e_str = f"u * v2 * {kB} * (gl * cos{p2} + bl * sin{p2})"
+            self.v2.e_str = f"u * v2 * {kB} * (gl * sin{p2} - bl * cos{p2})"
+
+    class UPFCR(ModelData, Model):
+        """Turns a UPFC's converter angles with the rotor of machine ``syn`` (the SMIB's
+        rotor frame): ``θ = d + δ − δ0``. Dynamic only: the power flow sees the UPFC's
+        network angles, which the UPFC keeps at initialization (δ = δ0)."""
+
+        def __init__(self, system=None, config=None):
+            ModelData.__init__(self)
+            self.upfc = IdxParam(model="UPFC", mandatory=True, info="the UPFC")
+            self.syn = IdxParam(model="SynGen", mandatory=True,
+                                info="machine whose rotor frame the converter angles use")
+            Model.__init__(self, system, config)
+            self.group = "Undefined"
+            self.flags.tds = True
+            self.delta = ExtState(model="SynGen", src="delta", indexer=self.syn,
+                                  info="rotor angle of syn")
+            self.delta0 = ConstService(v_str="delta", info="rotor angle at initialization")
+            self.thE = ExtAlgeb(model="UPFC", src="thE", indexer=self.upfc,
+                                e_str="u * (delta - delta0)")
+            self.thB = ExtAlgeb(model="UPFC", src="thB", indexer=self.upfc,
+                                e_str="u * (delta - delta0)")
+
+    return {"UPFC": UPFC, "UPFCR": UPFCR}
+
+
+def model_classes():
+    """The ANDES model classes ``{"UPFC": ..., "UPFCR": ...}`` (built on first call)."""
+    global _CLASSES
+    if _CLASSES is None:
+        _CLASSES = _build()
+    return _CLASSES
+
+
+def _module():
+    mod = sys.modules.get("andes.models." + MODULE)
+    if mod is None:
+        mod = types.ModuleType("andes.models." + MODULE)
+        mod.__dict__.update(model_classes())
+        sys.modules["andes.models." + MODULE] = mod
+    return mod
+
+
+@contextlib.contextmanager
+def registered():
+    """Our models in ``andes.models.file_classes`` while the block runs (a System made
+    inside has them); the installed ANDES is not touched."""
+    from andes.models import file_classes
+    _module()
+    entry = (MODULE, list(MODEL_NAMES))
+    added = entry not in file_classes
+    if added:
+        file_classes.append(entry)
+    try:
+        yield
+    finally:
+        if added:
+            file_classes.remove(entry)
+
+
+def register():
+    """Add our models to ``andes.models.file_classes`` for good (systems made later in this
+    process have them)."""
+    from andes.models import file_classes
+    _module()
+    entry = (MODULE, list(MODEL_NAMES))
+    if entry not in file_classes:
+        file_classes.append(entry)
+
+
+def _source_tag():
+    with open(__file__, "rb") as fh:
+        return hashlib.md5(fh.read()).hexdigest()[:10]
+
+
+def _use_pycode(path):
+    """ANDES imports generated code as the top-level module ``pycode`` and reloads whatever
+    ``pycode`` is already imported: forget one from another folder."""
+    mod = sys.modules.get("pycode")
+    if mod is not None and os.path.dirname(getattr(mod, "__file__", "") or "") != path:
+        for name in [n for n in sys.modules if n == "pycode" or n.startswith("pycode.")]:
+            del sys.modules[name]
+
+
+def pycode_path():
+    """Our folder of ANDES's generated code (all models + ours), made once per ANDES version
+    and version of this file, under the temp dir (about 10–20 s the first time)."""
+    global _PYCODE
+    if _PYCODE is None:
+        import andes
+        import fcntl
+
+        root = os.path.join(tempfile.gettempdir(),
+                            f"andes-pycode-{andes.__version__}-grid-{_source_tag()}")
+        path = os.path.join(root, "pycode")
+        os.makedirs(root, exist_ok=True)
+        with open(os.path.join(root, "lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not os.path.isfile(os.path.join(path, "__init__.py")):
+                _use_pycode(path)
+                with registered():
+                    andes.System(pycode_path=path, no_output=True, default_config=True,
+                                 no_undill=True).prepare(quick=True, nomp=True)
+        _PYCODE = path
+    return _PYCODE
+
+
+def new_system(case=None, **kwargs):
+    """An ``andes.System`` with our models (optionally loading ``case`` via ``andes.load``,
+    not set up when ``setup=False`` is passed)."""
+    import andes
+    andes.config_logger(stream_level=logging.ERROR, file=False,
+                        log_path=tempfile.gettempdir())
+    path = pycode_path()
+    _use_pycode(path)
+    opts = dict(pycode_path=path, no_output=True, default_config=True)
+    opts.update(kwargs)
+    with registered():
+        if case is None:
+            return andes.System(**opts)
+        return andes.load(case, **opts)
