@@ -30,8 +30,8 @@ import scipy.sparse.linalg as spla
 from pipeline.control.model import Model
 from pipeline.physics.grid.cases import GridError
 
-__all__ = ["GridLinearization", "linearize_case", "linear_model", "state_names",
-           "upfc_inputs", "fd_input_columns", "INPUT_VARS"]
+__all__ = ["GridLinearization", "linearize_case", "linear_model", "state_names", "eliminate",
+           "upfc_inputs", "fd_input_columns", "fd_output_columns", "INPUT_VARS"]
 
 INPUT_VARS = ("mE", "dE", "mB", "dB")
 UPFC_MODELS = ("UPFC",)
@@ -236,7 +236,34 @@ def linear_model(ss, name="grid", **kw):
     return linearize_case(ss, name=name, **kw).model
 
 
-def fd_input_columns(ss, h=1e-6, tol=1e-12, max_iter=20):
+def _newton(ss, x, y, tol=1e-12, max_iter=20):
+    """ANDES's residuals ``(f, g, y)`` at state ``x`` with the algebraic equations solved
+    for ``y`` (Newton on ANDES's ``g`` and ``g_y``, from ``y``)."""
+    dae, models = ss.dae, ss.exist.pflow_tds
+
+    def residuals(yv):
+        dae.x[:] = x
+        dae.y[:] = yv
+        ss.vars_to_models()
+        ss.TDS.fg_update(models)
+        return np.array(dae.f, float), np.array(dae.g, float)
+
+    y = np.array(y, float)
+    for _ in range(max_iter):
+        f, g = residuals(y)
+        if np.max(np.abs(g)) < tol:
+            return f, g, y
+        ss.j_update(models)
+        y = y - spla.spsolve(_csc(dae.gy), g)
+    raise GridError("the algebraic equations did not converge (Newton)")
+
+
+def _restore(ss, x0, y0):
+    _newton(ss, x0, y0)
+    ss.j_update(ss.exist.pflow_tds)
+
+
+def fd_input_columns(ss, h=1e-6):
     """B by central differences of ANDES's residuals: for each UPFC input, its set-point
     ``u0 ± h`` (the parameter ``mE0`` …), the algebraic equations solved again at the same
     state by Newton's method on ANDES's ``g``, and ``T⁻¹ (f⁺ − f⁻) / 2h``. Leaves ``ss`` at
@@ -245,17 +272,8 @@ def fd_input_columns(ss, h=1e-6, tol=1e-12, max_iter=20):
     Tf = np.asarray(dae.Tf, float)
     if np.any(Tf == 0):
         raise GridError("fd_input_columns: the case has states with zero time constants")
-    models = ss.exist.pflow_tds
     x0, y0 = np.array(dae.x, float), np.array(dae.y, float)
     cols = []
-
-    def residuals(y):
-        dae.x[:] = x0
-        dae.y[:] = y
-        ss.vars_to_models()
-        ss.TDS.fg_update(models)
-        return np.array(dae.f, float), np.array(dae.g, float)
-
     for mname in UPFC_MODELS:
         mdl = ss.models.get(mname)
         if mdl is None or mdl.n == 0:
@@ -267,18 +285,61 @@ def fd_input_columns(ss, h=1e-6, tol=1e-12, max_iter=20):
                 fs = []
                 for s in (h, -h):
                     par.v[i] = base + s
-                    y = y0.copy()
-                    for _ in range(max_iter):
-                        _, g = residuals(y)
-                        if np.max(np.abs(g)) < tol:
-                            break
-                        ss.j_update(models)
-                        y = y - spla.spsolve(_csc(dae.gy), g)
-                    else:
-                        raise GridError("fd_input_columns: Newton did not converge")
-                    fs.append(residuals(y)[0])
+                    fs.append(_newton(ss, x0, y0)[0])
                 par.v[i] = base
                 cols.append((fs[0] - fs[1]) / (2 * h) / Tf)
-    residuals(y0)
-    ss.j_update(models)
+    _restore(ss, x0, y0)
     return np.array(cols).T
+
+
+def fd_output_columns(ss, lin, states, h=1e-6):
+    """Columns of C for the bus-voltage (``Bus B v``/``a``) and line-power outputs of
+    ``lin`` by central differences: the state ``states[k]`` moved by ``±h``, ANDES's
+    algebraic equations solved again, the outputs evaluated. Returns ``(rows, C_fd)`` with
+    ``rows`` the indices of those outputs in ``lin.outputs``. Leaves ``ss`` as it was."""
+    dae = ss.dae
+    x0, y0 = np.array(dae.x, float), np.array(dae.y, float)
+    names = state_names(ss)
+    rows, funcs = [], []
+    for r, out in enumerate(lin.outputs):
+        parts = out.rsplit(" ", 1)
+        if out.startswith("Bus ") and parts[1] in ("v", "a"):
+            b = parts[0][4:]
+            k = [str(i) for i in ss.Bus.idx.v].index(b)
+            addr = int((ss.Bus.v if parts[1] == "v" else ss.Bus.a).a[k])
+            funcs.append(lambda yv, addr=addr: yv[addr])
+            rows.append(r)
+        elif out.startswith("Line ") and parts[1] == "P":
+            funcs.append(_line_power(ss, parts[0][5:], y0)[0])
+            rows.append(r)
+    C = np.zeros((len(rows), len(states)))
+    for j, s in enumerate(states):
+        a = names.index(s)
+        vals = []
+        for sign in (1, -1):
+            x = x0.copy()
+            x[a] += sign * h
+            y = _newton(ss, x, y0)[2]
+            vals.append(np.array([fn(y) for fn in funcs]))
+        C[:, j] = (vals[0] - vals[1]) / (2 * h)
+    _restore(ss, x0, y0)
+    return rows, C
+
+
+def eliminate(model, keep):
+    """``model`` with every state not in ``keep`` made algebraic (its derivative set to 0
+    and solved for: ``A11 − A12 A22⁻¹ A21``, ``B1 − A12 A22⁻¹ B2``), the kept states in
+    ``keep``'s order. Exact in the limit of fast eliminated states (e.g. GENROU's
+    sub-transient circuits with negligible time constants, which is how GENROU stands in
+    for the one-axis machine)."""
+    names = list(model.states)
+    missing = [k for k in keep if k not in names]
+    if missing:
+        raise GridError(f"eliminate: no state {missing[0]!r}")
+    k = [names.index(s) for s in keep]
+    f = [i for i in range(len(names)) if i not in k]
+    A, B = model.A, model.B
+    X = np.linalg.solve(A[np.ix_(f, f)], np.hstack([A[np.ix_(f, k)], B[f]]))
+    Ar = A[np.ix_(k, k)] - A[np.ix_(k, f)] @ X[:, :len(k)]
+    Br = B[k] - A[np.ix_(k, f)] @ X[:, len(k):]
+    return Model(model.name, Ar, Br, tuple(keep), model.inputs, model.location)

@@ -1,0 +1,128 @@
+"""Grids on ANDES with our UPFC model (pipeline.physics.grid): the SMIB + UPFC rebuilt in
+ANDES against pipeline.physics.plant, linear models against ANDES's eigenvalues and a
+finite-difference B, Kundur's two-area system with a UPFC on a tie line.
+
+Skipped when ANDES is not installed (the ``peers`` extra). The first run on a machine
+generates ANDES's code with our models into the temp dir (~15 s).
+"""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("andes")
+
+from pipeline.physics import plant as physics                       # noqa: E402
+from pipeline.physics.grid import cases, linear                      # noqa: E402
+from pipeline.replication.chapter import ROOT                        # noqa: E402
+
+OURS = ("GENROU G1 delta", "GENROU G1 omega", "GENROU G1 e1q", "SEXS E1 LAW_y")
+
+
+@pytest.fixture(scope="module")
+def wang():
+    plant = physics.load_plant(ROOT / "data/physics/plants.toml", "wang")
+    # same base speed as ANDES (2 pi f)
+    plant = replace(plant, machine=replace(plant.machine, omega0=2 * math.pi * 60.0))
+    op = physics.operating_point(plant)
+    return plant, op, physics.linearize(plant, op)
+
+
+@pytest.fixture(scope="module")
+def smib(wang):
+    plant, op, _ = wang
+    ss = cases.smib_upfc_case(plant, op)
+    return ss, linear.linearize_case(ss, lines=["LB"])
+
+
+def _rel(got, want):
+    """Entrywise |got − want| / |want| (structural zeros must come out zero to 1e-12)."""
+    scale = np.where(want != 0, np.abs(want), 1.0)
+    return np.abs(got - want) / scale
+
+
+def test_smib_operating_point_is_ours(wang, smib):
+    plant, op, _ = wang
+    ss, _ = smib
+    assert ss.GENROU.delta.v[0] == pytest.approx(op.x[0], abs=1e-9)
+    assert ss.GENROU.e1q.v[0] == pytest.approx(op.x[2], abs=1e-9)
+    assert ss.GENROU.vf.v[0] == pytest.approx(op.x[3], abs=1e-8)
+
+
+def test_smib_upfc_in_andes_reproduces_our_A_and_B(wang, smib):
+    """GENROU's fast circuits eliminated (their limit is the one-axis machine), the rotor
+    frame for the converter angles, Vdc held: A (4 × 4) and the four UPFC columns of B
+    agree to 1e-6 relative (seen: 1e-8 on A, 3e-8 on B)."""
+    _, _, lin = wang
+    _, g = smib
+    red = linear.eliminate(g.model, OURS)
+    assert np.all(_rel(red.A, lin.A) < 1e-6), _rel(red.A, lin.A)
+    assert np.all(_rel(red.B, lin.B[:, :4]) < 1e-6), _rel(red.B, lin.B[:, :4])
+    assert red.inputs == ("U1 mE", "U1 dE", "U1 mB", "U1 dB")
+
+
+def test_smib_eigenvalues_and_finite_difference_B(smib):
+    ss, g = smib
+    ss.EIG.run()
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(g.A)),
+                               np.sort_complex(ss.EIG.mu), rtol=1e-8)
+    Bfd = linear.fd_input_columns(ss)
+    scale = np.max(np.abs(g.B), axis=0)
+    assert np.all(np.max(np.abs(Bfd - g.B), axis=0) < 1e-6 * scale)
+
+
+def test_smib_outputs_against_finite_differences(smib):
+    """Bus voltages, angles and the UPFC line's power (its series source included) against
+    ANDES's algebraic equations solved again around state perturbations; the rotor speed
+    is a state row."""
+    ss, g = smib
+    k = g.outputs.index("GENROU G1 omega")
+    assert g.C[k, g.model.states.index("GENROU G1 omega")] == 1.0
+    states = ["GENROU G1 delta", "GENROU G1 e1q"]
+    rows, Cfd = linear.fd_output_columns(ss, g, states)
+    assert "Line LB P" in [g.outputs[r] for r in rows]
+    cols = [g.model.states.index(s) for s in states]
+    np.testing.assert_allclose(g.C[np.ix_(rows, cols)], Cfd, rtol=1e-6, atol=1e-8)
+
+
+@pytest.fixture(scope="module")
+def kundur():
+    ss = cases.add_upfc("kundur_full", "Line_5")
+    return ss, linear.linearize_case(ss, lines=["Line_5"], buses=[7, 8])
+
+
+def test_kundur_with_upfc_eigenvalues_match_andes(kundur):
+    ss, g = kundur
+    ss.EIG.run()
+    assert g.A.shape == (52, 52) and g.B.shape == (52, 4)
+    np.testing.assert_allclose(g.A, np.asarray(ss.EIG.As), rtol=0, atol=1e-10)
+    mu, ref = np.sort_complex(np.linalg.eigvals(g.A)), np.sort_complex(ss.EIG.mu)
+    assert np.max(np.abs(mu - ref) / np.maximum(np.abs(ref), 1.0)) < 1e-8
+    assert g.model.states[4] == "GENROU GENROU_1 omega"
+
+
+def test_kundur_B_and_C_against_finite_differences(kundur):
+    ss, g = kundur
+    Bfd = linear.fd_input_columns(ss)
+    scale = np.max(np.abs(g.B), axis=0)
+    assert np.all(np.max(np.abs(Bfd - g.B), axis=0) < 1e-6 * scale)
+    states = ["GENROU GENROU_1 delta", "GENROU GENROU_3 delta"]
+    rows, Cfd = linear.fd_output_columns(ss, g, states)
+    cols = [g.model.states.index(s) for s in states]
+    np.testing.assert_allclose(g.C[np.ix_(rows, cols)], Cfd, rtol=1e-5, atol=1e-7)
+
+
+def test_kundur_inter_area_mode_and_its_controllability(kundur):
+    _, g = kundur
+    mu = g.mode(0.65, tol=0.1)
+    assert 0.55 < mu.imag / (2 * math.pi) < 0.75 and mu.real < 0
+    ctrb = g.controllability(mu)
+    assert set(ctrb) == {"UPFC_1 mE", "UPFC_1 dE", "UPFC_1 mB", "UPFC_1 dB"}
+    assert all(v > 1e-3 for v in ctrb.values()), ctrb
+
+
+def test_registration_leaves_andes_as_it_was(kundur):
+    from andes.models import file_classes
+    from pipeline.physics.grid.upfc_model import MODULE
+    assert all(name != MODULE for name, _ in file_classes)
