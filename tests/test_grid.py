@@ -126,3 +126,24 @@ def test_registration_leaves_andes_as_it_was(kundur):
     from andes.models import file_classes
     from pipeline.physics.grid.upfc_model import MODULE
     assert all(name != MODULE for name, _ in file_classes)
+
+
+@pytest.mark.filterwarnings("ignore::FutureWarning", "ignore::DeprecationWarning",
+                            "ignore:An ill-conditioned matrix")
+def test_ieee39_reduction_matches_andes():
+    """IEEE 39 (ANDES's full dynamic case) has 50 zero-time-constant states, 10 dead
+    algebraic variables and 10 state constraints: the reduction carrying B along is
+    ANDES's, so A and the eigenvalues agree (to 1e-8) and the states are the same."""
+    ss = cases.add_upfc("ieee39_full", "Line_1")
+    g = linear.linearize_case(ss, buses=[], speeds=False)
+    ss.EIG.run()
+    assert g.extra == {"n_zero_Tf": 50, "n_dead": 10, "n_constraints": 10}
+    As = np.asarray(ss.EIG.As)
+    assert g.A.shape == As.shape == (160, 160) and g.B.shape == (160, 4)
+    assert np.max(np.abs(g.A - As)) < 1e-8 * np.max(np.abs(As))
+    mu, ref = np.linalg.eigvals(g.A), np.asarray(ss.EIG.mu)
+    from scipy.optimize import linear_sum_assignment
+    D = np.abs(mu[:, None] - ref[None, :])
+    r, c = linear_sum_assignment(D)
+    assert np.max(D[r, c] / np.maximum(np.abs(ref[c]), 1.0)) < 1e-8
+    assert np.abs(g.B).max() > 0

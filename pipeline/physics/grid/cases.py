@@ -8,6 +8,7 @@ model has been initialized (``TDS.init``), ready for :func:`pipeline.physics.gri
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -20,8 +21,10 @@ __all__ = ["GridError", "BUNDLED", "smib_upfc_case", "bundled_case", "add_upfc",
 # name -> (raw or single file, dyr or None), paths inside andes.get_case
 BUNDLED = {
     "kundur_full": ("kundur/kundur.raw", "kundur/kundur_full.dyr"),
+    "kundur": ("kundur/kundur_full.xlsx", None),
     "ieee14": ("ieee14/ieee14.raw", "ieee14/ieee14.dyr"),
-    "ieee39": ("ieee39/ieee39.raw", "ieee39/ieee39.dyr"),
+    "ieee14_full": ("ieee14/ieee14_full.xlsx", None),
+    "ieee39_full": ("ieee39/ieee39_full.xlsx", None),
 }
 
 
@@ -87,14 +90,23 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
     return solve(ss, plant.source or plant.name or "SMIB")
 
 
-def bundled_case(name, *, setup=True):
-    """One of :data:`BUNDLED` loaded (with our models registered), not yet solved."""
+def bundled_case(name, *, addfile=None, setup=True):
+    """A case loaded (with our models registered), not yet solved: one of :data:`BUNDLED`
+    by name, or a file ANDES reads (PSS/E raw with ``addfile`` its dyr, xlsx, json,
+    MATPOWER ``.m``)."""
     import andes
-    if name not in BUNDLED:
-        raise GridError(f"unknown case {name!r} (known: {', '.join(BUNDLED)})")
-    raw, dyr = BUNDLED[name]
-    kw = dict(addfile=andes.get_case(dyr)) if dyr else {}
-    return new_system(andes.get_case(raw), setup=setup, **kw)
+    if name in BUNDLED:
+        raw, dyr = BUNDLED[name]
+        raw, addfile = andes.get_case(raw), (andes.get_case(dyr) if dyr else None)
+    elif os.path.isfile(str(name)):
+        raw = str(name)
+    else:
+        raise GridError(f"unknown case {name!r} (a file, or one of: {', '.join(BUNDLED)})")
+    kw = dict(addfile=str(addfile)) if addfile else {}
+    ss = new_system(raw, setup=setup, **kw)
+    if ss is None:
+        raise GridError(f"ANDES could not read {raw}")
+    return ss
 
 
 def idle_settings(ss, line, mB=0.05, Vdc=2.0):
@@ -112,20 +124,21 @@ def idle_settings(ss, line, mB=0.05, Vdc=2.0):
             float(np.angle(i_line) - math.pi / 2))
 
 
-def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1"):
+def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1",
+             addfile=None):
     """Bundled case ``name`` with a UPFC (network frame) on ``line``, solved and initialized.
 
     ``settings`` = ``(mE0, dE0, mB0, dB0)``; by default :func:`idle_settings` of the case's
     own power flow (the series source then shifts the flows a little).
     """
     if settings is None:
-        base = solve(bundled_case(name), name)
+        base = solve(bundled_case(name, addfile=addfile), str(name))
         if line not in base.Line.idx.v:
             raise GridError(f"{name}: no line {line!r} (lines: {', '.join(map(str, base.Line.idx.v))})")
         settings = idle_settings(base, line, mB=mB, Vdc=Vdc)
-    ss = bundled_case(name, setup=False)
+    ss = bundled_case(name, addfile=addfile, setup=False)
     mE0, dE0, mB0, dB0 = settings
     ss.add("UPFC", dict(idx=idx, line=line, xE=xE, Vdc=Vdc, mE0=mE0, dE0=dE0, mB0=mB0,
                         dB0=dB0))
     ss.setup()
-    return solve(ss, name)
+    return solve(ss, str(name))

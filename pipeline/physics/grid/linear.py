@@ -118,6 +118,67 @@ def _jacobians(ss):
     return _csc(dae.fx), _csc(dae.fy), _csc(dae.gx), _csc(dae.gy), np.asarray(dae.Tf, float)
 
 
+def _reduce(fx, fy, gx, gy, Tf, input_rows, gy_tol):
+    """ANDES's reduction of its eigenvalue routine (``EIG.calc_As``), step by step, with the
+    input columns carried along: zero-Tf states folded into the algebraic set (after the
+    algebraic variables), dead algebraic rows (norm < ``gy_tol``) removed, their state
+    couplings kept as constraints ``0 = C δx``, dead columns regularized, the Schur
+    complement, then the constraints used to drop one dependent state each (ANDES's pivot:
+    the largest unused coefficient)."""
+    n, m = fx.shape[0], gy.shape[0]
+    J = sp.bmat([[fx, fy], [gx, gy]], format="csr")
+    diff = np.flatnonzero(Tf != 0)
+    zero = np.flatnonzero(Tf == 0)
+    alg = np.concatenate([n + np.arange(m), zero])          # ANDES's order: y, then zero-Tf x
+    JAA = J[alg][:, alg].tocsr()
+    JAD = J[alg][:, diff].tocsr()
+    rown = np.sqrt(np.asarray(JAA.multiply(JAA).sum(axis=1)).ravel())
+    dead = np.flatnonzero(rown < gy_tol)
+    Cc = None
+    if len(dead):
+        gxn = np.sqrt(np.asarray(JAD[dead].multiply(JAD[dead]).sum(axis=1)).ravel())
+        coupled = dead[gxn >= gy_tol]
+        if len(coupled):
+            Cc = JAD[coupled].toarray()
+    alive = np.setdiff1d(np.arange(len(alg)), dead)
+    JAA = JAA[alive][:, alive].tolil()
+    coln = np.sqrt(np.asarray(JAA.tocsc().multiply(JAA.tocsc()).sum(axis=0)).ravel())
+    for j in np.flatnonzero(coln < gy_tol):
+        JAA[j, j] = 1.0
+    full_alive = alg[alive]
+    pos = {int(a - n): i for i, a in enumerate(full_alive) if a >= n}   # y address -> row
+    Eu = np.zeros((len(alive), len(input_rows)))
+    for k, a in enumerate(input_rows):
+        Eu[pos[a], k] = 1.0
+    lu = spla.splu(JAA.tocsc())
+    XD = lu.solve(JAD[alive].toarray())
+    XU = lu.solve(Eu)
+    JDD = J[diff][:, diff].toarray()
+    JDA = J[diff][:, full_alive]
+    iT = 1.0 / Tf[diff]
+    A = iT[:, None] * (JDD - JDA @ XD)
+    B = iT[:, None] * (-(JDA @ XU))
+    R = np.eye(len(diff))
+    kept = diff
+    if Cc is not None:
+        dep, used = [], set()
+        for row in np.abs(Cc):
+            for piv in np.argsort(-row):           # as ANDES (same sort, same ties)
+                if piv not in used and row[piv] > 0:
+                    dep.append(int(piv))
+                    used.add(int(piv))
+                    break
+        dep = np.array(dep, dtype=int)
+        free = np.setdiff1d(np.arange(len(diff)), dep)
+        R = np.zeros((len(diff), len(free)))
+        R[free, np.arange(len(free))] = 1.0
+        R[dep] = -np.linalg.solve(Cc[:, dep], Cc[:, free])
+        A, B = A[free] @ R, B[free]
+        kept = diff[free]
+    return dict(A=A, B=B, R=R, pos=pos, XD=XD, XU=XU, kept=kept, n_zero_Tf=int(len(zero)),
+                n_dead=int(len(dead)), n_constraints=0 if Cc is None else int(len(Cc)))
+
+
 def _line_power(ss, line, y):
     """Active power into ``line`` at its bus1 (pu), the UPFC's series source included,
     as a function of the algebraic vector ``y``."""
@@ -165,24 +226,15 @@ def linearize_case(ss, *, name="grid", lines=(), buses=None, speeds=True, locati
     n, m = fx.shape[0], gy.shape[0]
     names = state_names(ss)
     inputs = upfc_inputs(ss)
-    J = sp.bmat([[fx, fy], [gx, gy]], format="csc")
-    diff = np.flatnonzero(Tf != 0)
-    alg = np.concatenate([np.flatnonzero(Tf == 0), n + np.arange(m)])
-    Eu = sp.csc_matrix((np.ones(len(inputs)), ([n + a for _, a in inputs],
-                                               range(len(inputs)))), shape=(n + m, len(inputs)))
-    JDD, JDA = J[diff][:, diff], J[diff][:, alg]
-    JAD, JAA = J[alg][:, diff], J[alg][:, alg]
-    lu = spla.splu(JAA.tocsc())
-    XD = lu.solve(JAD.toarray())                       # g_y⁻¹ g_x (extended)
-    XU = lu.solve(Eu[alg].toarray())                   # g_y⁻¹ e_u
-    iT = 1.0 / Tf[diff]
-    A = iT[:, None] * (JDD.toarray() - JDA @ XD)
-    B = iT[:, None] * (-(JDA @ XU))
-    # algebraic response: rows of alg; y-address a is at position (n_zero + a)
-    nz = len(alg) - m
+    red = _reduce(fx, fy, gx, gy, Tf, [a for _, a in inputs], ss.EIG.config.gy_tol)
+    A, B, R, pos = red["A"], red["B"], red["R"], red["pos"]
+    XD, XU = red["XD"], red["XU"]
 
     def yrow(addr):
-        return -XD[nz + addr], -XU[nz + addr]
+        """(C, D) of algebraic variable ``addr`` on the kept states."""
+        if addr not in pos:
+            raise GridError(f"output {ss.dae.y_name[addr]!r} is a dead algebraic variable")
+        return -XD[pos[addr]] @ R, -XU[pos[addr]]
 
     out_names, Crows, Drows = [], [], []
     w0 = 2 * math.pi * ss.config.freq
@@ -194,41 +246,41 @@ def linearize_case(ss, *, name="grid", lines=(), buses=None, speeds=True, locati
             out_names.append(f"Bus {b} {tag}")
             Crows.append(c)
             Drows.append(d)
-            if tag == "a":
+            if tag == "a":               # dθ/dt / ω0 (input rates not fed through)
                 out_names.append(f"Bus {b} f")
                 Crows.append(c @ A / w0)
                 Drows.append(c @ B / w0)
     y0 = np.array(ss.dae.y, dtype=float)
     for line in lines:
         power, addrs = _line_power(ss, line, y0)
-        grad = np.zeros(m)
+        grad = np.zeros(XD.shape[0])
         for a in addrs:
             h = 1e-6 * max(1.0, abs(y0[a]))
             yp, ym = y0.copy(), y0.copy()
             yp[a] += h
             ym[a] -= h
-            grad[a] = (power(yp) - power(ym)) / (2 * h)
-        c = -(grad @ XD[nz:])
-        d = -(grad @ XU[nz:])
+            grad[pos[a]] = (power(yp) - power(ym)) / (2 * h)
+        c = -(grad @ XD) @ R
+        d = -(grad @ XU)
         out_names.append(f"Line {line} P")
         Crows.append(c)
         Drows.append(d)
-    kept = [names[i] for i in diff]
+    kept = [names[i] for i in red["kept"]]
     if speeds:
         for i, s in enumerate(kept):
             if s.endswith(" omega"):
-                row = np.zeros(len(diff))
+                row = np.zeros(len(kept))
                 row[i] = 1.0
                 out_names.append(s)
                 Crows.append(row)
                 Drows.append(np.zeros(len(inputs)))
-    C = np.array(Crows).reshape(len(Crows), len(diff))
+    C = np.array(Crows).reshape(len(Crows), len(kept))
     D = np.array(Drows).reshape(len(Drows), len(inputs))
     model = Model(name, A, B, tuple(kept), tuple(n_ for n_, _ in inputs),
                   location or "linearized from ANDES's Jacobians (pipeline.physics.grid)")
-    x0 = np.array(ss.dae.x, dtype=float)[diff]
+    x0 = np.array(ss.dae.x, dtype=float)[red["kept"]]
     return GridLinearization(model, C, D, tuple(out_names), x0, time.perf_counter() - t0,
-                             {"n_zero_Tf": int(nz)})
+                             {k: red[k] for k in ("n_zero_Tf", "n_dead", "n_constraints")})
 
 
 def linear_model(ss, name="grid", **kw):
