@@ -147,3 +147,34 @@ def test_ieee39_reduction_matches_andes():
     r, c = linear_sum_assignment(D)
     assert np.max(D[r, c] / np.maximum(np.abs(ref[c]), 1.0)) < 1e-8
     assert np.abs(g.B).max() > 0
+
+
+def test_dc_link_power_is_the_converters(wang):
+    """The UPFC's pdc (real power into the DC link) is our plant's v_Et·i_E + v_Bt·i_B."""
+    plant, op, _ = wang
+    ss = cases.smib_upfc_case(plant, op)
+    N = physics.network_inverse(plant)
+    z = N @ physics._sources(plant, op.x[0], op.x[2], op.u)
+    h, u = plant.upfc.Vdc / 2, op.u
+    vE = u[0] * h * np.array([math.cos(u[1]), math.sin(u[1])])
+    vB = u[2] * h * np.array([math.cos(u[3]), math.sin(u[3])])
+    assert ss.UPFC.pdc.v[0] == pytest.approx(vE @ z[2:4] + vB @ z[4:6], abs=1e-9)
+
+
+def test_a_large_dc_capacitor_is_the_held_vdc(wang):
+    """With no power through the DC link at the operating point (idle settings), a
+    capacitor Cdc = 1e6 s gives the held-Vdc model plus one mode at about −1/Cdc's
+    scale, and the same B on our states."""
+    plant, _, _ = wang
+    idle, op = physics.idle_upfc(plant)
+    held = physics.linearize(idle, op)
+    ss = cases.smib_upfc_case(idle, op, Cdc=1e6)
+    assert abs(ss.UPFC.pdc.v[0]) < 1e-9
+    g = linear.linearize_case(ss, buses=[], speeds=False)
+    red = linear.eliminate(g.model, OURS + ("UPFCDC U1DC vc",))
+    mu = np.sort_complex(np.linalg.eigvals(red.A))
+    slow = np.argmin(np.abs(mu))
+    assert abs(mu[slow]) < 1e-5
+    np.testing.assert_allclose(np.sort_complex(np.delete(mu, slow)),
+                               np.sort_complex(np.linalg.eigvals(held.A)), rtol=1e-5)
+    assert np.all(_rel(red.B[:4], held.B[:, :4]) < 1e-6)

@@ -47,7 +47,8 @@ def solve(ss, where="case", tol=1e-11):
     return ss
 
 
-def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=True):
+def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=True,
+                   Cdc=None):
     """The SMIB + UPFC of ``plant`` at ``op`` in ANDES, power flow run and initialized.
 
     Buses: 1 the machine's terminal (PV: ``P``, ``Vt`` of ``op``), 2 bus E, 3 the infinite
@@ -57,6 +58,8 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
     SEXS, as :mod:`pipeline.physics.andes_smib`. The UPFC's network angles are the plant's
     rotor-frame angles turned by ``δ0 − π/2`` (the rotor angle of ``op``); with
     ``rotor_frame`` (the SMIB's choice) they then turn with the rotor (model ``UPFCR``).
+    ``Cdc``: a DC-link capacitor (model ``UPFCDC``) instead of the held ``Vdc``; the settings
+    must then exchange no power (e.g. :func:`pipeline.physics.plant.idle_upfc`'s).
     """
     if plant.upfc is None:
         raise GridError("smib_upfc_case needs a plant with a UPFC")
@@ -86,6 +89,8 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
     ss.add("UPFC", dev)
     if rotor_frame:
         ss.add("UPFCR", dict(idx="U1R", upfc="U1", syn="G1"))
+    if Cdc is not None:
+        ss.add("UPFCDC", dict(idx="U1DC", upfc="U1", Cdc=Cdc))
     ss.setup()
     return solve(ss, plant.source or plant.name or "SMIB")
 
@@ -125,11 +130,14 @@ def idle_settings(ss, line, mB=0.05, Vdc=2.0):
 
 
 def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1",
-             addfile=None):
+             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None):
     """Bundled case ``name`` with a UPFC (network frame) on ``line``, solved and initialized.
 
     ``settings`` = ``(mE0, dE0, mB0, dB0)``; by default :func:`idle_settings` of the case's
-    own power flow (the series source then shifts the flows a little).
+    own power flow (the series source then shifts the flows a little). ``sh``/``se``: 0 to
+    leave the shunt (an SSSC) or series converter (a STATCOM) out; ``Cdc``: a DC-link
+    capacitor (``UPFCDC``); ``rotor``: a machine idx whose rotor frame the angles use
+    (``UPFCR``), else the network frame.
     """
     if settings is None:
         base = solve(bundled_case(name, addfile=addfile), str(name))
@@ -139,6 +147,10 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     ss = bundled_case(name, addfile=addfile, setup=False)
     mE0, dE0, mB0, dB0 = settings
     ss.add("UPFC", dict(idx=idx, line=line, xE=xE, Vdc=Vdc, mE0=mE0, dE0=dE0, mB0=mB0,
-                        dB0=dB0))
+                        dB0=dB0, sh=sh, se=se))
+    if rotor is not None:
+        ss.add("UPFCR", dict(idx=f"{idx}_R", upfc=idx, syn=rotor))
+    if Cdc is not None:
+        ss.add("UPFCDC", dict(idx=f"{idx}_DC", upfc=idx, Cdc=Cdc))
     ss.setup()
     return solve(ss, str(name))

@@ -22,9 +22,11 @@ input's column of B is ``−f_y g_y⁻¹ e_u`` from ANDES's own Jacobians
   ``θ = d + δ − δ0`` with ``δ0`` the rotor angle at initialization: the converters turn
   with the rotor; ``d`` is then the network angle at the operating point.
 
-``Vdc`` is held constant (the large-capacitor limit). ``sh`` / ``se`` (1 or 0) switch the
-shunt / series converter in or out: ``se = 0`` is a STATCOM, ``sh = 0`` an SSSC.
-Not modelled (yet): the DC-link power balance, a PLL, converter current limits.
+``Vdc`` is held constant (the large-capacitor limit), or, with a ``UPFCDC`` on the UPFC, the
+voltage of a capacitor charged by the two converters' real power (``pdc``, an algebraic
+variable of the UPFC). ``sh`` / ``se`` (1 or 0) switch the shunt / series converter in or
+out: ``se = 0`` is a STATCOM, ``sh = 0`` an SSSC (both with Vdc held).
+Not modelled (yet): a PLL frame, converter current limits.
 
 ANDES is imported only by :func:`register` and the model classes, which are built on first
 use (:func:`model_classes`).
@@ -43,14 +45,14 @@ __all__ = ["MODULE", "MODEL_NAMES", "register", "registered", "pycode_path", "mo
            "new_system"]
 
 MODULE = "pipeline_grid_upfc"          # the name our models' module has under andes.models
-MODEL_NAMES = ("UPFC", "UPFCR")
+MODEL_NAMES = ("UPFC", "UPFCR", "UPFCDC")
 _CLASSES = None
 _PYCODE = None
 
 
 def _build():
     from andes.core import (ModelData, IdxParam, NumParam, ExtParam, ExtAlgeb, ExtState,
-                            Algeb, ConstService, ExtService, Model)
+                            Algeb, State, ConstService, ExtService, Model)
 
     class UPFCData(ModelData):
         def __init__(self):
@@ -102,8 +104,17 @@ def _build():
             self.thE = Algeb(v_str="dE0", e_str="dE - thE", info="shunt voltage angle")
             self.thB = Algeb(v_str="dB0", e_str="dB - thB", info="series voltage angle")
 
-            kE, kB = "(sh * mE * Vdc / 2)", "(se * mB * Vdc / 2)"
+            # DC-link voltage: held at Vdc (a UPFCDC on this UPFC makes it a capacitor's)
+            self.vdc = Algeb(v_str="Vdc", e_str="Vdc - vdc", info="DC-link voltage")
+            kE, kB = "(sh * mE * vdc / 2)", "(se * mB * vdc / 2)"
             p1, p2 = "(a1 - thB)", "(a2 - thB)"
+            # real power the converters take from the AC side (into the DC link): shunt
+            # Re(V_Et conj(i_E)), series Re(V_Bt conj(i_B)), i_B = (V1 − V2 − V_Bt)(gl + j bl)
+            pB = (f"{kB} * (gl * (v1 * cos(a1 - thB) - v2 * cos(a2 - thB) - {kB})"
+                  f" - bl * (v1 * sin(a1 - thB) - v2 * sin(a2 - thB)))")
+            pE = f"sh * v1 * {kE} * sin(a1 - thE) / xE"
+            self.pdc = Algeb(v_str=f"{pE} + {pB}", e_str=f"{pE} + {pB} - pdc",
+                             info="real power into the DC link")
             # power drawn from each bus (ANDES's sign for bus equations)
             self.a1.e_str = (f"u * (sh * v1 * {kE} * sin(a1 - thE) / xE"
                              f" - v1 * {kB} * (gl * cos{p1} + bl * sin{p1}))")
@@ -133,7 +144,28 @@ def _build():
             self.thB = ExtAlgeb(model="UPFC", src="thB", indexer=self.upfc,
                                 e_str="u * (delta - delta0)")
 
-    return {"UPFC": UPFC, "UPFCR": UPFCR}
+    class UPFCDC(ModelData, Model):
+        """Makes a UPFC's DC link a capacitor: ``Cdc vdc dvdc/dt = pdc`` (per-unit energy
+        constant ``Cdc`` in s; Wang's ``Cdc`` is 1.5 times it). ``Cdc → ∞`` is the UPFC's
+        held ``Vdc``. Dynamic only; the operating point must exchange no net power
+        (``pdc = 0``), else it is no equilibrium."""
+
+        def __init__(self, system=None, config=None):
+            ModelData.__init__(self)
+            self.upfc = IdxParam(model="UPFC", mandatory=True, info="the UPFC")
+            self.Cdc = NumParam(default=1.0, non_zero=True, non_negative=True,
+                                info="DC capacitor (per-unit energy constant)", unit="s")
+            Model.__init__(self, system, config)
+            self.group = "Undefined"
+            self.flags.tds = True
+            self.Vdc = ExtParam(model="UPFC", src="Vdc", indexer=self.upfc, export=False)
+            self.pdc = ExtAlgeb(model="UPFC", src="pdc", indexer=self.upfc)
+            self.vc = State(v_str="Vdc", e_str="u * pdc / vc", t_const=self.Cdc,
+                            info="capacitor voltage")
+            self.vdc = ExtAlgeb(model="UPFC", src="vdc", indexer=self.upfc,
+                                e_str="u * (vc - Vdc)")
+
+    return {"UPFC": UPFC, "UPFCR": UPFCR, "UPFCDC": UPFCDC}
 
 
 def model_classes():
