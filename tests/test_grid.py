@@ -178,3 +178,28 @@ def test_a_large_dc_capacitor_is_the_held_vdc(wang):
     np.testing.assert_allclose(np.sort_complex(np.delete(mu, slow)),
                                np.sort_complex(np.linalg.eigvals(held.A)), rtol=1e-5)
     assert np.all(_rel(red.B[:4], held.B[:, :4]) < 1e-6)
+
+
+def test_study_file_grid_section_gives_the_points():
+    from pipeline.study.file import load_study
+    study = load_study(ROOT / "data/studies/kundur_two_area.toml")
+    assert set(study.points) == {"heavy", "light"}
+    for p in study.points.values():
+        assert p.A.shape == (52, 52) and p.B.shape == (52, 4)
+        assert p.inputs == ("UPFC_1 mE", "UPFC_1 dE", "UPFC_1 mB", "UPFC_1 dB")
+        assert "GENROU GENROU_1 omega" in p.states
+    heavy, light = (np.linalg.eigvals(study.points[k].A) for k in ("heavy", "light"))
+    assert not np.allclose(np.sort_complex(heavy), np.sort_complex(light))
+
+
+def test_study_file_grid_errors_name_the_key(tmp_path):
+    from pipeline.errors import DataError
+    from pipeline.physics.grid.study import grid_points
+    doc = {"grid": {"case": "kundur_full", "points": {"a": {"load": 1.0}}},
+           "devices": [{"kind": "tcsc", "line": "Line_5"}]}
+    with pytest.raises(DataError, match=r"devices\[0\]\.kind"):
+        grid_points(doc, tmp_path / "s.toml")
+    doc["devices"] = [{"kind": "upfc", "line": "Line_5"}]
+    doc["grid"]["points"]["a"]["load"] = -1
+    with pytest.raises(DataError, match=r"grid\.points\.a\.load"):
+        grid_points(doc, tmp_path / "s.toml")

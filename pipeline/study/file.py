@@ -33,7 +33,7 @@ from pipeline.study.spec import (AlgorithmI, AlgorithmII, Disturbance, Experimen
 
 METHODS = ("lqr", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
-                 "loops", "law", "pairs", "experiments"},
+                 "loops", "law", "pairs", "experiments", "grid", "devices"},
          "loop": {"point", "input", "inputs", "method", "rule", "Q", "R", "output", "poles",
                   "stages", "growth", "K"},
          "law": {"algorithm", "output", "partner"},
@@ -47,7 +47,12 @@ def parse_study(doc, path):
     if doc.get("schema") != 1:
         raise DataError(path, "schema", "missing or unsupported (expected 1)")
     _known(doc, "top", path, "")
-    points = parse_models(doc, path, "points")
+    points = {}
+    if "grid" in doc:                  # points from a grid case (pipeline.physics.grid.study)
+        from pipeline.physics.grid.study import grid_points
+        points.update(grid_points(doc, path))
+    if "points" in doc or not points:
+        points.update(parse_models(doc, path, "points"))
     loops = doc.get("loops")
     if not isinstance(loops, dict) or not loops:
         raise DataError(path, "loops", "missing: the file defines no [loops.NAME] table")

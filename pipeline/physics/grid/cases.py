@@ -130,17 +130,21 @@ def idle_settings(ss, line, mB=0.05, Vdc=2.0):
 
 
 def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1",
-             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None):
+             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None, prepare=None):
     """Bundled case ``name`` with a UPFC (network frame) on ``line``, solved and initialized.
 
     ``settings`` = ``(mE0, dE0, mB0, dB0)``; by default :func:`idle_settings` of the case's
     own power flow (the series source then shifts the flows a little). ``sh``/``se``: 0 to
     leave the shunt (an SSSC) or series converter (a STATCOM) out; ``Cdc``: a DC-link
     capacitor (``UPFCDC``); ``rotor``: a machine idx whose rotor frame the angles use
-    (``UPFCR``), else the network frame.
+    (``UPFCR``), else the network frame; ``prepare(ss)``: called on the set-up case before
+    each power flow (e.g. :func:`pipeline.physics.grid.study.scale`).
     """
     if settings is None:
-        base = solve(bundled_case(name, addfile=addfile), str(name))
+        base = bundled_case(name, addfile=addfile)
+        if prepare is not None:
+            prepare(base)
+        base = solve(base, str(name))
         if line not in base.Line.idx.v:
             raise GridError(f"{name}: no line {line!r} (lines: {', '.join(map(str, base.Line.idx.v))})")
         settings = idle_settings(base, line, mB=mB, Vdc=Vdc)
@@ -153,4 +157,6 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     if Cdc is not None:
         ss.add("UPFCDC", dict(idx=f"{idx}_DC", upfc=idx, Cdc=Cdc))
     ss.setup()
+    if prepare is not None:
+        prepare(ss)
     return solve(ss, str(name))
