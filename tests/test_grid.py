@@ -62,6 +62,17 @@ def test_smib_upfc_in_andes_reproduces_our_A_and_B(wang, smib):
     assert red.inputs == ("U1 mE", "U1 dE", "U1 mB", "U1 dB")
 
 
+def test_smib_heffron_phillips_constants(wang, smib):
+    """K1…K6 and the UPFC constants kp/kq/kv of the ANDES case against linearize's
+    (to 1e-6 relative; seen: 3e-8 at worst)."""
+    plant, _, lin = wang
+    _, g = smib
+    K = cases.smib_constants(g.model, plant)
+    assert set(K) == set(lin.K)
+    bad = {k: (K[k], lin.K[k]) for k in K if abs(K[k] - lin.K[k]) > 1e-6 * abs(lin.K[k])}
+    assert not bad, bad
+
+
 def test_smib_eigenvalues_and_finite_difference_B(smib):
     ss, g = smib
     ss.EIG.run()
@@ -203,3 +214,15 @@ def test_study_file_grid_errors_name_the_key(tmp_path):
     doc["grid"]["points"]["a"]["load"] = -1
     with pytest.raises(DataError, match=r"grid\.points\.a\.load"):
         grid_points(doc, tmp_path / "s.toml")
+
+
+def test_kundur_with_a_dc_link_is_an_equilibrium():
+    """With a capacitor the power flow solves the shunt angle for no power into the DC
+    link: the initialized point is an equilibrium and the capacitor adds one state."""
+    ss = cases.add_upfc("kundur_full", "Line_5", Cdc=1.0)
+    assert abs(ss.UPFC.pdc.v[0]) < 1e-12
+    assert np.max(np.abs(ss.dae.f)) < 1e-10
+    g = linear.linearize_case(ss, buses=[], speeds=False)
+    assert g.A.shape == (53, 53) and g.model.states[-1] == "UPFCDC UPFC_1_DC vc"
+    ss.EIG.run()
+    np.testing.assert_allclose(g.A, np.asarray(ss.EIG.As), rtol=0, atol=1e-10)

@@ -15,7 +15,8 @@ import numpy as np
 from pipeline.errors import PipelineError
 from pipeline.physics.grid.upfc_model import new_system
 
-__all__ = ["GridError", "BUNDLED", "smib_upfc_case", "bundled_case", "add_upfc", "solve",
+__all__ = ["GridError", "BUNDLED", "smib_upfc_case", "smib_constants", "bundled_case",
+           "add_upfc", "solve",
            "idle_settings"]
 
 # name -> (raw or single file, dyr or None), paths inside andes.get_case
@@ -41,6 +42,10 @@ def solve(ss, where="case", tol=1e-11):
     ss.PFlow.config.tol = tol
     if not ss.PFlow.run():
         raise GridError(f"{where}: ANDES power flow did not converge")
+    up = ss.models.get("UPFC")
+    if up is not None and up.n:        # dE solved by the power flow (dcpf): now the input
+        solved = up.dcpf.v != 0
+        up.dE0.v[solved] = up.dE.v[solved]
     ss.TDS.init()
     if not getattr(ss.TDS, "initialized", True):
         raise GridError(f"{where}: ANDES could not initialize the dynamic model")
@@ -118,13 +123,19 @@ def idle_settings(ss, line, mB=0.05, Vdc=2.0):
     """Converter settings that leave a UPFC on ``line`` nearly idle at ``ss``'s solved power
     flow (without the UPFC): the shunt converter floats on the sending bus (``V_Et = V1``),
     the series voltage ``mB Vdc/2`` lags the line current by 90° (no real power, capacitive
-    compensation). Returns ``(mE0, dE0, mB0, dB0)`` in the network frame."""
+    compensation). With a UPFC on the line already, its series voltage is taken into the
+    line current (one step of the fixed point that :func:`add_upfc` iterates for a DC-link
+    capacitor). Returns ``(mE0, dE0, mB0, dB0)`` in the network frame."""
     k = ss.Line.idx.v.index(line)
     b1, b2 = ss.Line.bus1.v[k], ss.Line.bus2.v[k]
     i1, i2 = ss.Bus.idx.v.index(b1), ss.Bus.idx.v.index(b2)
     V = ss.Bus.v.v * np.exp(1j * ss.Bus.a.v)
-    z = ss.Line.r.v[k] + 1j * ss.Line.x.v[k]
-    i_line = (V[i1] - V[i2]) / z
+    y = ss.Line.ghk.v[k] + 1j * ss.Line.bhk.v[k]
+    i_line = (V[i1] - V[i2]) * y
+    up = ss.models.get("UPFC")
+    for j in range(up.n if up is not None else 0):      # a UPFC already on the line
+        if up.line.v[j] == line and up.u.v[j]:
+            i_line -= up.se.v[j] * up.mB.v[j] * up.vdc.v[j] / 2 * np.exp(1j * up.thB.v[j]) * y
     return (2 * abs(V[i1]) / Vdc, float(np.angle(V[i1])), mB,
             float(np.angle(i_line) - math.pi / 2))
 
@@ -138,7 +149,13 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     leave the shunt (an SSSC) or series converter (a STATCOM) out; ``Cdc``: a DC-link
     capacitor (``UPFCDC``); ``rotor``: a machine idx whose rotor frame the angles use
     (``UPFCR``), else the network frame; ``prepare(ss)``: called on the set-up case before
-    each power flow (e.g. :func:`pipeline.physics.grid.study.scale`).
+    each power flow (e.g. :func:`pipeline.physics.grid.study.scale`). With ``Cdc`` the power
+    flow also solves the shunt angle ``dE`` for no power into the DC link (``dcpf = 1``):
+    only then is the point an equilibrium.
+
+    The case is loaded twice: its own power flow gives the idle settings, then the case
+    with the UPFC is solved. (Solving one system again after switching the UPFC on crashes
+    ANDES 2.0's KLU solver: the Jacobian's sparsity pattern is fixed at set-up.)
     """
     if settings is None:
         base = bundled_case(name, addfile=addfile)
@@ -151,7 +168,7 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     ss = bundled_case(name, addfile=addfile, setup=False)
     mE0, dE0, mB0, dB0 = settings
     ss.add("UPFC", dict(idx=idx, line=line, xE=xE, Vdc=Vdc, mE0=mE0, dE0=dE0, mB0=mB0,
-                        dB0=dB0, sh=sh, se=se))
+                        dB0=dB0, sh=sh, se=se, dcpf=0.0 if Cdc is None else 1.0))
     if rotor is not None:
         ss.add("UPFCR", dict(idx=f"{idx}_R", upfc=idx, syn=rotor))
     if Cdc is not None:
@@ -160,3 +177,24 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     if prepare is not None:
         prepare(ss)
     return solve(ss, str(name))
+
+
+
+SMIB_STATES = ("GENROU G1 delta", "GENROU G1 omega", "GENROU G1 e1q", "SEXS E1 LAW_y")
+
+
+def smib_constants(model, plant):
+    """The Heffron–Phillips constants K1…K6 and kp*/kq*/kv* (``linearize``'s names and
+    meaning) read off the ANDES SMIB's linear model (:func:`smib_upfc_case`), its fast
+    states eliminated first (:func:`pipeline.physics.grid.linear.eliminate`)."""
+    from pipeline.physics.grid.linear import eliminate
+    red = eliminate(model, SMIB_STATES)
+    A, B = red.A, red.B
+    m, e = plant.machine, plant.exciter
+    K = {"K1": -m.M * A[1, 0], "K2": -m.M * A[1, 2], "K3": -1.0 / (m.Td0 * A[2, 2]),
+         "K4": -m.Td0 * A[2, 0], "K5": -e.TA * A[3, 0] / e.KA, "K6": -e.TA * A[3, 2] / e.KA}
+    for j, tag in enumerate(("e", "de", "b", "db")):
+        K[f"kp{tag}"] = -m.M * B[1, j]
+        K[f"kq{tag}"] = -m.Td0 * B[2, j]
+        K[f"kv{tag}"] = -e.TA * B[3, j] / e.KA
+    return K

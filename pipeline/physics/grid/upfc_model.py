@@ -70,6 +70,8 @@ def _build():
             self.dB0 = NumParam(default=0.0, info="series converter angle", unit="rad")
             self.sh = NumParam(default=1.0, info="1: shunt converter in (0: SSSC)")
             self.se = NumParam(default=1.0, info="1: series converter in (0: STATCOM)")
+            self.dcpf = NumParam(default=0.0, info="1: the power flow solves dE for pdc = 0 "
+                                                   "(then set dE0 to it: cases.solve does)")
 
     class UPFC(UPFCData, Model):
         """UPFC, converter angles in the network frame (a ``UPFCR`` on it turns them
@@ -97,7 +99,9 @@ def _build():
             self.v2 = ExtAlgeb(model="Bus", src="v", indexer=self.bus2)
 
             self.mE = Algeb(v_str="mE0", e_str="mE0 - mE", info="shunt modulation ratio")
-            self.dE = Algeb(v_str="dE0", e_str="dE0 - dE", info="shunt converter angle")
+            self.dE = Algeb(v_str="dE0", info="shunt converter angle",
+                            e_str="(1 - dcpf * Indicator(dae_t < 0)) * (dE0 - dE)"
+                                  " + dcpf * Indicator(dae_t < 0) * pdc")
             self.mB = Algeb(v_str="mB0", e_str="mB0 - mB", info="series modulation ratio")
             self.dB = Algeb(v_str="dB0", e_str="dB0 - dB", info="series converter angle")
             # network angles of the converter voltages (a UPFCR adds its rotor's turn)
