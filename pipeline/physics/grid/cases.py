@@ -53,7 +53,7 @@ def solve(ss, where="case", tol=1e-11):
 
 
 def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=True,
-                   Cdc=None):
+                   Cdc=None, fault=None):
     """The SMIB + UPFC of ``plant`` at ``op`` in ANDES, power flow run and initialized.
 
     Buses: 1 the machine's terminal (PV: ``P``, ``Vt`` of ``op``), 2 bus E, 3 the infinite
@@ -65,6 +65,8 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
     ``rotor_frame`` (the SMIB's choice) they then turn with the rotor (model ``UPFCR``).
     ``Cdc``: a DC-link capacitor (model ``UPFCDC``) instead of the held ``Vdc``; the settings
     must then exchange no power (e.g. :func:`pipeline.physics.plant.idle_upfc`'s).
+    ``fault``: a :class:`pipeline.physics.nonlinear.Fault` at bus E, as an ANDES ``Fault``
+    (for a time-domain run, ``ss.TDS``). The exciter's limits are the plant's.
     """
     if plant.upfc is None:
         raise GridError("smib_upfc_case needs a plant with a UPFC")
@@ -87,7 +89,12 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
                           xq2=0.9 * m.xd1, Td10=m.Td0,
                           Td20=eps, Tq10=eps, Tq20=eps, S10=0.0, S12=1.0))
     ss.add("SEXS", dict(idx="E1", syn="G1", TATB=1.0, TB=1.0, K=e.KA, TE=e.TA,
-                        EMIN=-99.0, EMAX=99.0))
+                        EMIN=max(e.Efd_min, -999.0), EMAX=min(e.Efd_max, 999.0)))
+    if fault is not None:
+        if fault.bus != "E":
+            raise GridError("smib_upfc_case: only faults at bus E")
+        ss.add("Fault", dict(idx="F1", bus=2, tf=fault.t_on, tc=fault.t_on + fault.duration,
+                             xf=fault.x_f, rf=0.0))
     turn = float(op.x[0]) - math.pi / 2
     dev = dict(idx="U1", line="LB", xE=n.xE, Vdc=up.Vdc, mE0=float(op.u[0]),
                dE0=float(op.u[1]) + turn, mB0=float(op.u[2]), dB0=float(op.u[3]) + turn)
