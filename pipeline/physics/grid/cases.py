@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from pipeline.errors import PipelineError
+from pipeline.physics.grid.errors import GridError
 from pipeline.physics.grid.upfc_model import new_system
 
 __all__ = ["GridError", "BUNDLED", "smib_upfc_case", "smib_constants", "bundled_case",
@@ -30,10 +30,6 @@ BUNDLED = {
 
 
 ANDES_EPS = 1e-8        # what ANDES's Line adds to r and x
-
-
-class GridError(PipelineError):
-    """A grid case that cannot be built, solved or initialized."""
 
 
 def solve(ss, where="case", tol=1e-11):

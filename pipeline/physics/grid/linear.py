@@ -28,7 +28,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from pipeline.control.model import Model
-from pipeline.physics.grid.cases import GridError
+from pipeline.physics.grid.errors import GridError
 
 __all__ = ["GridLinearization", "linearize_case", "linear_model", "state_names", "eliminate",
            "upfc_inputs", "fd_input_columns", "fd_output_columns", "INPUT_VARS"]
