@@ -226,3 +226,15 @@ def test_kundur_with_a_dc_link_is_an_equilibrium():
     assert g.A.shape == (53, 53) and g.model.states[-1] == "UPFCDC UPFC_1_DC vc"
     ss.EIG.run()
     np.testing.assert_allclose(g.A, np.asarray(ss.EIG.As), rtol=0, atol=1e-10)
+
+
+def test_kundur_pll_frame():
+    """Converter angles in a PLL's frame (ANDES's PLL1 on the sending bus): the PLL's
+    states join, A is ANDES's, and the inter-area mode is there."""
+    ss = cases.add_upfc("kundur_full", "Line_5", rotor="pll")
+    g = linear.linearize_case(ss, buses=[], speeds=False)
+    assert g.A.shape == (56, 56) and any(s.startswith("PLL1 ") for s in g.model.states)
+    ss.EIG.run()
+    np.testing.assert_allclose(g.A, np.asarray(ss.EIG.As), rtol=0, atol=1e-10)
+    mu = g.mode(0.65, tol=0.1)
+    assert mu.real < 0 and all(v > 1e-3 for v in g.controllability(mu).values())

@@ -144,14 +144,15 @@ def idle_settings(ss, line, mB=0.05, Vdc=2.0):
 
 
 def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1",
-             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None, prepare=None):
-    """Bundled case ``name`` with a UPFC (network frame) on ``line``, solved and initialized.
+             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None, prepare=None, pll=None):
+    """Case ``name`` (bundled or a file) with a UPFC on ``line``, solved and initialized.
 
     ``settings`` = ``(mE0, dE0, mB0, dB0)``; by default :func:`idle_settings` of the case's
     own power flow (the series source then shifts the flows a little). ``sh``/``se``: 0 to
     leave the shunt (an SSSC) or series converter (a STATCOM) out; ``Cdc``: a DC-link
     capacitor (``UPFCDC``); ``rotor``: a machine idx whose rotor frame the angles use
-    (``UPFCR``), else the network frame; ``prepare(ss)``: called on the set-up case before
+    (``UPFCR``), or ``"pll"``: the frame of a PLL (ANDES's ``PLL1``, parameters ``pll``) on
+    the sending bus (``UPFCP``); else the network frame; ``prepare(ss)``: called on the set-up case before
     each power flow (e.g. :func:`pipeline.physics.grid.study.scale`). With ``Cdc`` the power
     flow also solves the shunt angle ``dE`` for no power into the DC link (``dcpf = 1``):
     only then is the point an equilibrium.
@@ -172,7 +173,11 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     mE0, dE0, mB0, dB0 = settings
     ss.add("UPFC", dict(idx=idx, line=line, xE=xE, Vdc=Vdc, mE0=mE0, dE0=dE0, mB0=mB0,
                         dB0=dB0, sh=sh, se=se, dcpf=0.0 if Cdc is None else 1.0))
-    if rotor is not None:
+    if rotor == "pll":
+        k = ss.Line.idx.v.index(line)
+        ss.add("PLL1", dict(idx=f"{idx}_PLL", bus=ss.Line.bus1.v[k], **(pll or {})))
+        ss.add("UPFCP", dict(idx=f"{idx}_P", upfc=idx, pll=f"{idx}_PLL"))
+    elif rotor is not None:
         ss.add("UPFCR", dict(idx=f"{idx}_R", upfc=idx, syn=rotor))
     if Cdc is not None:
         ss.add("UPFCDC", dict(idx=f"{idx}_DC", upfc=idx, Cdc=Cdc))

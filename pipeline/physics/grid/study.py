@@ -16,7 +16,8 @@ linear model (:mod:`pipeline.physics.grid.linear`) of the case at one load scali
     xE = 0.1                      # shunt transformer reactance (pu), optional
     Vdc = 2.0                     # optional
     mB = 0.05                     # the series voltage (pu of Vdc/2) at the operating point
-    frame = "network"             # or a machine idx: the converter angles turn with its rotor
+    frame = "network"             # or "pll" (a PLL on the sending bus), or a machine idx:
+                                  # the converter angles turn with its rotor
     Cdc = 1.0                     # optional: a DC-link capacitor instead of the held Vdc
 
 The converters are set idle at each point (:func:`pipeline.physics.grid.cases.idle_settings`:

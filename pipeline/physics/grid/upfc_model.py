@@ -20,7 +20,8 @@ input's column of B is ``−f_y g_y⁻¹ e_u`` from ANDES's own Jacobians
 * ``UPFC``: in the network frame, ``θE = dE``, ``θB = dB``;
 * ``UPFCR``: in the rotor frame of a machine ``syn`` (the SMIB's choice),
   ``θ = d + δ − δ0`` with ``δ0`` the rotor angle at initialization: the converters turn
-  with the rotor; ``d`` is then the network angle at the operating point.
+  with the rotor; ``d`` is then the network angle at the operating point;
+* ``UPFCP``: in the frame of a PLL (ANDES's ``PLL1``/``PLL2`` on a bus): ``θ = d + am − am0``.
 
 ``Vdc`` is held constant (the large-capacitor limit), or, with a ``UPFCDC`` on the UPFC, the
 voltage of a capacitor charged by the two converters' real power (``pdc``, an algebraic
@@ -45,7 +46,7 @@ __all__ = ["MODULE", "MODEL_NAMES", "register", "registered", "pycode_path", "mo
            "new_system"]
 
 MODULE = "pipeline_grid_upfc"          # the name our models' module has under andes.models
-MODEL_NAMES = ("UPFC", "UPFCR", "UPFCDC")
+MODEL_NAMES = ("UPFC", "UPFCR", "UPFCP", "UPFCDC")
 _CLASSES = None
 _PYCODE = None
 
@@ -148,6 +149,25 @@ def _build():
             self.thB = ExtAlgeb(model="UPFC", src="thB", indexer=self.upfc,
                                 e_str="u * (delta - delta0)")
 
+    class UPFCP(ModelData, Model):
+        """Turns a UPFC's converter angles with the angle a PLL measures (``PLL1``/``PLL2``
+        ``am``, e.g. of the sending bus): ``θ = d + am − am0``. Dynamic only."""
+
+        def __init__(self, system=None, config=None):
+            ModelData.__init__(self)
+            self.upfc = IdxParam(model="UPFC", mandatory=True, info="the UPFC")
+            self.pll = IdxParam(model="PLL", mandatory=True, info="the PLL giving the frame")
+            Model.__init__(self, system, config)
+            self.group = "Undefined"
+            self.flags.tds = True
+            self.am = ExtState(model="PLL", src="am", indexer=self.pll,
+                               info="measured angle")
+            self.am0 = ConstService(v_str="am", info="measured angle at initialization")
+            self.thE = ExtAlgeb(model="UPFC", src="thE", indexer=self.upfc,
+                                e_str="u * (am - am0)")
+            self.thB = ExtAlgeb(model="UPFC", src="thB", indexer=self.upfc,
+                                e_str="u * (am - am0)")
+
     class UPFCDC(ModelData, Model):
         """Makes a UPFC's DC link a capacitor: ``Cdc vdc dvdc/dt = pdc`` (per-unit energy
         constant ``Cdc`` in s; Wang's ``Cdc`` is 1.5 times it). ``Cdc → ∞`` is the UPFC's
@@ -169,7 +189,7 @@ def _build():
             self.vdc = ExtAlgeb(model="UPFC", src="vdc", indexer=self.upfc,
                                 e_str="u * (vc - Vdc)")
 
-    return {"UPFC": UPFC, "UPFCR": UPFCR, "UPFCDC": UPFCDC}
+    return {"UPFC": UPFC, "UPFCR": UPFCR, "UPFCP": UPFCP, "UPFCDC": UPFCDC}
 
 
 def model_classes():
