@@ -120,6 +120,8 @@ def test_kundur_B_and_C_against_finite_differences(kundur):
     assert np.all(np.max(np.abs(Bfd - g.B), axis=0) < 1e-6 * scale)
     states = ["GENROU GENROU_1 delta", "GENROU GENROU_3 delta"]
     rows, Cfd = linear.fd_output_columns(ss, g, states)
+    assert {"UPFC_1 iE2", "UPFC_1 iB2", "UPFC_1 pdc", "Line Line_5 P"} <= \
+        {g.outputs[r] for r in rows}
     cols = [g.model.states.index(s) for s in states]
     np.testing.assert_allclose(g.C[np.ix_(rows, cols)], Cfd, rtol=1e-5, atol=1e-7)
 

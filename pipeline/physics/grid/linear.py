@@ -214,12 +214,16 @@ def _line_power(ss, line, y):
         [int(m.thB.a[i]) for m, i in series]
 
 
-def linearize_case(ss, *, name="grid", lines=(), buses=None, speeds=True, location=""):
+def linearize_case(ss, *, name="grid", lines=(), buses=None, speeds=True, devices=True,
+                   location=""):
     """The linear model of an initialized case ``ss`` (see the module's notes).
 
     Outputs (rows of C, D): ``"Bus B v"``, ``"Bus B a"``, ``"Bus B f"`` (pu frequency
     deviation) for each bus in ``buses`` (default: all), ``"Line L P"`` for each line in
-    ``lines``, and ``"GENROU g omega"``-style rows for the rotor speeds (``speeds``).
+    ``lines``, ``"GENROU g omega"``-style rows for the rotor speeds (``speeds``), and each
+    UPFC's squared converter currents and DC-link power ``"UPFC_1 iE2"``, ``"… iB2"``,
+    ``"… pdc"``
+    (``devices``).
     """
     t0 = time.perf_counter()
     fx, fy, gx, gy, Tf = _jacobians(ss)
@@ -265,6 +269,14 @@ def linearize_case(ss, *, name="grid", lines=(), buses=None, speeds=True, locati
         out_names.append(f"Line {line} P")
         Crows.append(c)
         Drows.append(d)
+    up = ss.models.get("UPFC")
+    if devices and up is not None:
+        for i, idx in enumerate(up.idx.v):
+            for var in ("iE2", "iB2", "pdc"):
+                c, d = yrow(int(getattr(up, var).a[i]))
+                out_names.append(f"{idx} {var}")
+                Crows.append(c)
+                Drows.append(d)
     kept = [names[i] for i in red["kept"]]
     if speeds:
         for i, s in enumerate(kept):
@@ -345,7 +357,7 @@ def fd_input_columns(ss, h=1e-6):
 
 
 def fd_output_columns(ss, lin, states, h=1e-6):
-    """Columns of C for the bus-voltage (``Bus B v``/``a``) and line-power outputs of
+    """Columns of C for the bus-voltage (``Bus B v``/``a``), line-power and UPFC outputs of
     ``lin`` by central differences: the state ``states[k]`` moved by ``±h``, ANDES's
     algebraic equations solved again, the outputs evaluated. Returns ``(rows, C_fd)`` with
     ``rows`` the indices of those outputs in ``lin.outputs``. Leaves ``ss`` as it was."""
@@ -363,6 +375,11 @@ def fd_output_columns(ss, lin, states, h=1e-6):
             rows.append(r)
         elif out.startswith("Line ") and parts[1] == "P":
             funcs.append(_line_power(ss, parts[0][5:], y0)[0])
+            rows.append(r)
+        elif parts[1] in ("iE2", "iB2", "pdc") and "UPFC" in ss.models and \
+                parts[0] in ss.UPFC.idx.v:
+            addr = int(getattr(ss.UPFC, parts[1]).a[ss.UPFC.idx.v.index(parts[0])])
+            funcs.append(lambda yv, addr=addr: yv[addr])
             rows.append(r)
     C = np.zeros((len(rows), len(states)))
     for j, s in enumerate(states):

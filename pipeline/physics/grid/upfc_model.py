@@ -27,7 +27,8 @@ input's column of B is ``−f_y g_y⁻¹ e_u`` from ANDES's own Jacobians
 voltage of a capacitor charged by the two converters' real power (``pdc``, an algebraic
 variable of the UPFC). ``sh`` / ``se`` (1 or 0) switch the shunt / series converter in or
 out: ``se = 0`` is a STATCOM, ``sh = 0`` an SSSC (both with Vdc held).
-Not modelled (yet): a PLL frame, converter current limits.
+The squared converter currents ``iE2``, ``iB2`` are algebraic variables, as outputs for
+a controller that must respect limits; no limit is enforced in the model itself.
 
 ANDES is imported only by :func:`register` and the model classes, which are built on first
 use (:func:`model_classes`).
@@ -117,6 +118,16 @@ def _build():
             # Re(V_Et conj(i_E)), series Re(V_Bt conj(i_B)), i_B = (V1 − V2 − V_Bt)(gl + j bl)
             pB = (f"{kB} * (gl * (v1 * cos(a1 - thB) - v2 * cos(a2 - thB) - {kB})"
                   f" - bl * (v1 * sin(a1 - thB) - v2 * sin(a2 - thB)))")
+            # squared converter currents (smooth at zero current, for limits and outputs):
+            # |i_E|² = |V1 − V_Et|² / xE², |i_B|² = |V1 − V2 − V_Bt|² |y|²
+            iE2 = f"sh * (v1**2 + {kE}**2 - 2 * v1 * {kE} * cos(a1 - thE)) / xE**2"
+            self.iE2 = Algeb(info="shunt converter current squared", v_str=iE2,
+                             e_str=f"{iE2} - iE2")
+            wr = f"(v1 * cos(a1) - v2 * cos(a2) - {kB} * cos(thB))"
+            wi = f"(v1 * sin(a1) - v2 * sin(a2) - {kB} * sin(thB))"
+            iB2 = f"({wr}**2 + {wi}**2) * (gl**2 + bl**2)"
+            self.iB2 = Algeb(info="series converter (line) current squared", v_str=iB2,
+                             e_str=f"{iB2} - iB2")
             pE = f"sh * v1 * {kE} * sin(a1 - thE) / xE"
             self.pdc = Algeb(v_str=f"{pE} + {pB}", e_str=f"{pE} + {pB} - pdc",
                              info="real power into the DC link")
