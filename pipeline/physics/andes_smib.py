@@ -186,7 +186,7 @@ def andes_terminal_voltage(andes, plant, P, Q, f=60.0):
 
 def _smib_case(andes, plant, op, fast_time_constant, f, Vt=None):
     """The ANDES system of :func:`andes_smib_modes`'s case, set up (not yet solved)."""
-    m, e, n = plant.machine, plant.exciter, plant.network
+    n = plant.network
     xe = n.xtE + n.xB + n.xBV
     # default_config: ignore any ~/.andes/andes.rc; no_output: write no result files.
     ss = andes.System(pycode_path=_pycode_path(andes), no_output=True, default_config=True)
@@ -195,16 +195,24 @@ def _smib_case(andes, plant, op, fast_time_constant, f, Vt=None):
     ss.add("Line", dict(idx="L1", bus1=1, bus2=2, r=0.0, x=xe, b=0.0, fn=f))
     ss.add("Slack", dict(idx="S2", bus=2, v0=n.Vb, a0=0.0))
     ss.add("PV", dict(idx="PV1", bus=1, p0=float(op.P), v0=float(op.Vt if Vt is None else Vt)))
-    eps = fast_time_constant
-    ss.add("GENROU", dict(idx="G1", bus=1, gen="PV1", fn=f, M=m.M, D=m.D,
+    add_one_axis_machine(ss, plant, f, fast_time_constant)
+    ss.setup()
+    return ss
+
+
+def add_one_axis_machine(ss, plant, f, fast_time_constant, bus=1, limits=(-99.0, 99.0)):
+    """Our one-axis machine and static exciter in an ANDES system, as ``G1`` (GENROU with
+    negligible sub-transient and q-axis constants, on the PV generator ``PV1`` at ``bus``)
+    and ``E1`` (SEXS with the field limits ``limits``)."""
+    m, e, eps = plant.machine, plant.exciter, fast_time_constant
+    ss.add("GENROU", dict(idx="G1", bus=bus, gen="PV1", fn=f, M=m.M, D=m.D,
                           ra=0.0, xl=0.0, xd=m.xd, xq=m.xq, xd1=m.xd1,
                           xq1=0.5 * (m.xd1 + m.xq), xd2=0.9 * m.xd1,
                           xq2=0.9 * m.xd1, Td10=m.Td0,
                           Td20=eps, Tq10=eps, Tq20=eps, S10=0.0, S12=1.0))
     ss.add("SEXS", dict(idx="E1", syn="G1", TATB=1.0, TB=1.0, K=e.KA, TE=e.TA,
-                        EMIN=-99.0, EMAX=99.0))
-    ss.setup()
-    return ss
+                        EMIN=limits[0], EMAX=limits[1]))
+
 
 
 def _solve(ss):

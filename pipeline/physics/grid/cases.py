@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 
+from pipeline.physics.andes_smib import add_one_axis_machine
 from pipeline.physics.grid.errors import GridError
 from pipeline.physics.grid.upfc_model import new_system
 
@@ -66,7 +67,7 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
     """
     if plant.upfc is None:
         raise GridError("smib_upfc_case needs a plant with a UPFC")
-    m, e, n, up = plant.machine, plant.exciter, plant.network, plant.upfc
+    e, n, up = plant.exciter, plant.network, plant.upfc
     ss = new_system()
     ss.add("Bus", dict(idx=1, name="gen", Vn=110.0))
     ss.add("Bus", dict(idx=2, name="E", Vn=110.0))
@@ -78,14 +79,8 @@ def smib_upfc_case(plant, op, *, fast_time_constant=1e-6, f=60.0, rotor_frame=Tr
                         b=0.0, fn=f))
     ss.add("Slack", dict(idx="S3", bus=3, v0=n.Vb, a0=0.0))
     ss.add("PV", dict(idx="PV1", bus=1, p0=float(op.P), v0=float(op.Vt)))
-    eps = fast_time_constant
-    ss.add("GENROU", dict(idx="G1", bus=1, gen="PV1", fn=f, M=m.M, D=m.D,
-                          ra=0.0, xl=0.0, xd=m.xd, xq=m.xq, xd1=m.xd1,
-                          xq1=0.5 * (m.xd1 + m.xq), xd2=0.9 * m.xd1,
-                          xq2=0.9 * m.xd1, Td10=m.Td0,
-                          Td20=eps, Tq10=eps, Tq20=eps, S10=0.0, S12=1.0))
-    ss.add("SEXS", dict(idx="E1", syn="G1", TATB=1.0, TB=1.0, K=e.KA, TE=e.TA,
-                        EMIN=max(e.Efd_min, -999.0), EMAX=min(e.Efd_max, 999.0)))
+    add_one_axis_machine(ss, plant, f, fast_time_constant,
+                         limits=(max(e.Efd_min, -999.0), min(e.Efd_max, 999.0)))
     if fault is not None:
         if fault.bus != "E":
             raise GridError("smib_upfc_case: only faults at bus E")
