@@ -1,0 +1,324 @@
+"""How far from optimal is a switching law? Certified lower bounds and better laws.
+
+The problem (issue 20): closed loops ``dx/dt = Aᵢ x`` (i = 1…N), ``y = C x``,
+``J(x₀, σ) = ∫₀^∞ yᵀy dt`` for any switching signal σ (Filippov sliding included) whose state
+tends to 0. ``J*(x₀)`` is the infimum over σ.
+
+**Lower bound.** Any symmetric P with ``Lᵢ(P) = AᵢᵀP + PAᵢ + CᵀC ⪰ 0`` for every i gives
+``dV/dt ≥ −yᵀy`` for ``V = xᵀPx`` along every mode and (the LMIs being affine in Aᵢ) every
+Filippov convex combination, so ``x₀ᵀPx₀ ≤ J(x₀, σ)`` whenever ``x(t) → 0``. P need not be
+positive definite. :func:`lower_bound` computes the best such P for one x₀ as a semidefinite
+program (cvxpy, the bundled Clarabel interior-point solver) and then *certifies* it:
+
+1. Scaling, exact in floating point: ``x = D z`` with D diagonal of powers of two (scipy's
+   ``matrix_balance`` of ``Σ|Aᵢ|``), so ``Ãᵢ = D⁻¹AᵢD``, ``C̃ = CD``, ``z₀ = D⁻¹x₀`` carry no
+   rounding; the LMIs in z are congruent to those in x (Sylvester: same inertia), and
+   ``z₀ᵀP̃z₀ = x₀ᵀPx₀``. The solver sees them further divided by ``‖Ãᵢ‖`` and ``‖C̃ᵀC̃‖`` (a
+   positive scaling of each LMI) and the objective normalised by ``|z₀|²``.
+2. The SDP asks for ``Lᵢ ⪰ τ·‖…‖ I`` with a small margin τ so its solution is interior.
+3. Check: ``L̂ᵢ = fl(ÃᵢᵀP̃ + P̃Ãᵢ + C̃ᵀC̃)`` and ``λ_min(L̂ᵢ)`` by ``numpy.linalg.eigvalsh``
+   must be at least ``e_round + e_eig``, where ``e_round = γ_{n+3}(2‖|Ãᵢ|ᵀ|P̃|‖_F +
+   2‖|C̃|ᵀ|C̃|‖_F)`` bounds the rounding in forming L̂ᵢ (γ_k = ku/(1−ku), u = 2⁻⁵³) and
+   ``e_eig = 10·n·u·‖L̂ᵢ‖_F`` the eigensolver's (backward stable: an O(n)·u·‖L‖ perturbation,
+   Weyl). By Weyl's inequality the exact ``Lᵢ(P̃)`` is then positive semidefinite.
+4. If the check fails, back off towards a strictly feasible ``P̃₀`` (the Chebyshev centre of
+   the LMIs, ``max t: Lᵢ ⪰ tI``): ``P̃ ← (1−δ)P̃ + δP̃₀`` with δ = 10⁻¹², 4·10⁻¹², … until the
+   check passes (λ_min is concave in P, so every larger δ keeps it).
+5. The certified value is ``z₀ᵀP̃z₀`` rounded down by its own rounding bound.
+
+The certificate is the pair (D, P̃): anyone can recheck it with :func:`check_certificate`.
+The bound is a *quadratic* certificate (a common quadratic lower Lyapunov function); it can
+be loose where J* is not quadratic in x₀, never wrong.
+
+**Single loops over [0, ∞):** ``x₀ᵀPᵢx₀`` with ``AᵢᵀPᵢ + PᵢAᵢ = −CᵀC`` (:func:`cost_matrix`).
+
+**Laws with a Lyapunov value.** Each law here has a V with ``dV/dt ≤ −yᵀy`` along its own
+motion, so ``J ≤ V(x₀)`` (its guaranteed cost) and the tail of a finite-horizon run obeys
+``∫_T^∞ yᵀy dt ≤ V(x(T))``: :func:`infinite_horizon_J` brackets J over [0, ∞) exactly that
+way, doubling the horizon until the bracket is narrow.
+
+* Algorithm II: ``V = xᵀT₀x`` (T₀ the master's cost matrix).
+* Min-switching: σ = argminᵢ xᵀPᵢx, ``V = minᵢ xᵀPᵢx`` (:func:`min_switching_matrix`); for
+  two loops the surface is ``xᵀ(P₁ − P₂)x = 0`` and ``S = P₁ − P₂`` is the simulator's rule.
+  ``dV/dt = −yᵀy`` inside each region; while sliding, both fields push into the surface,
+  which gives ``dV/dt < −yᵀy``. So it never does worse than the best single loop.
+* Lyapunov–Metzler (Geromel & Colaneri 2006): Pᵢ ≻ 0 with ``AᵢᵀPᵢ + PᵢAᵢ + γ(Pⱼ − Pᵢ) +
+  CᵀC ⪯ 0`` (two loops, the Metzler matrix with equal rates γ ≥ 0), the same argmin law, and
+  the guaranteed cost ``minᵢ x₀ᵀPᵢx₀`` (:func:`lyapunov_metzler`); γ = 0 is min-switching.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import matrix_balance, solve_continuous_lyapunov
+
+from pipeline.errors import SwitchingError
+
+__all__ = ["cost_matrix", "single_J_infinite", "scaling", "lower_bound", "Bound",
+           "check_certificate", "min_switching_matrix", "lyapunov_metzler", "MetzlerLaw",
+           "infinite_horizon_J", "InfiniteJ", "SOLVER"]
+
+SOLVER = "CLARABEL"
+U = np.finfo(float).eps / 2          # unit roundoff
+MARGIN = 1e-9                        # the SDP's interior margin τ (on the normalised LMIs)
+EIG_FACTOR = 10.0                    # e_eig = EIG_FACTOR · n · u · ‖L‖_F
+
+
+def _gamma(k):
+    return k * U / (1 - k * U)
+
+
+def cost_matrix(A, C):
+    """``P`` with ``AᵀP + PA = −CᵀC`` (A Hurwitz): the loop's ``J = x₀ᵀPx₀`` over [0, ∞)."""
+    A, C = np.asarray(A, float), np.atleast_2d(np.asarray(C, float))
+    if not np.all(np.linalg.eigvals(A).real < 0):
+        raise SwitchingError("cost_matrix needs a Hurwitz loop (J over [0, ∞) is infinite)")
+    P = solve_continuous_lyapunov(A.T, -C.T @ C)
+    return (P + P.T) / 2
+
+
+def single_J_infinite(A, C, x0):
+    """One loop's ``∫₀^∞ yᵀy dt`` from x₀ (Lyapunov)."""
+    x0 = np.asarray(x0, float)
+    return float(x0 @ cost_matrix(A, C) @ x0)
+
+
+def scaling(As):
+    """Diagonal of powers of two balancing ``Σ|Aᵢ|`` (so ``D⁻¹AᵢD`` is exact in floats)."""
+    M = sum(np.abs(np.asarray(A, float)) for A in As)
+    _, (s, _) = matrix_balance(M, permute=False, separate=True)
+    return np.asarray(s, float)
+
+
+def _lmi(A, P, CtC):
+    L = A.T @ P
+    L = L + L.T + CtC
+    return (L + L.T) / 2     # exact symmetrisation of an already symmetric sum
+
+
+def _lmi_slack(A, P, C):
+    """``λ_min(L̂) − (e_round + e_eig)``: ≥ 0 certifies ``AᵀP + PA + CᵀC ⪰ 0`` exactly."""
+    n = A.shape[0]
+    CtC = C.T @ C
+    L = _lmi(A, P, CtC)
+    lam = np.linalg.eigvalsh(L)[0]
+    e_round = _gamma(n + 3) * (2 * np.linalg.norm(np.abs(A).T @ np.abs(P))
+                               + 2 * np.linalg.norm(np.abs(C).T @ np.abs(C)))
+    e_eig = EIG_FACTOR * n * U * np.linalg.norm(L)
+    return float(lam - 1.0000001 * (e_round + e_eig))
+
+
+def check_certificate(As, C, D, Pz):
+    """True when ``(D⁻¹AᵢD)ᵀP̃ + P̃(D⁻¹AᵢD) + (CD)ᵀ(CD) ⪰ 0`` for every i, certified in floats.
+
+    D must be powers of two (then the scaled matrices are exact)."""
+    D = np.asarray(D, float)
+    C = np.atleast_2d(np.asarray(C, float)) * D
+    return all(_lmi_slack(np.asarray(A, float) * D / D[:, None], Pz, C) >= 0 for A in As)
+
+
+@dataclass
+class Bound:
+    """A certified lower bound ``value ≤ J(x₀, σ)`` for every σ with x → 0.
+
+    ``value``: certified; ``solver_value``: the SDP's optimum before back-off (not certified);
+    ``D``, ``Pz``: the certificate (x = Dz, V = zᵀP̃z); ``delta``: the back-off used;
+    ``slack``: the smallest certified LMI slack; ``status``: the solver's.
+    """
+
+    value: float
+    solver_value: float
+    D: np.ndarray
+    Pz: np.ndarray
+    delta: float
+    slack: float
+    status: str
+
+    @property
+    def P(self):
+        """The certificate in x coordinates, ``D⁻ᵀP̃D⁻¹`` (rounded: recheck with Pz, D)."""
+        return self.Pz / self.D[:, None] / self.D
+
+
+def _scaled(As, C):
+    D = scaling(As)
+    Az = [np.asarray(A, float) * D / D[:, None] for A in As]
+    Cz = np.atleast_2d(np.asarray(C, float)) * D
+    return D, Az, Cz
+
+
+def _solve(Az, Cz, z0=None, solver=SOLVER):
+    """The normalised SDP: ``max ẑ₀ᵀP̂ẑ₀`` (or, without z0, the Chebyshev centre
+    ``max t: L̂ᵢ ⪰ tI, −I ⪯ P̂ ⪯ I``); returns ``P̃`` (z coordinates) and the status."""
+    import cvxpy as cp
+    n = Az[0].shape[0]
+    a = max(np.linalg.norm(A, 2) for A in Az)
+    CtC = Cz.T @ Cz
+    q = max(np.linalg.norm(CtC, 2), 1e-300)
+    P = cp.Variable((n, n), symmetric=True)
+    Ls = [(A / a).T @ P + P @ (A / a) + CtC / q for A in Az]
+    if z0 is None:
+        t = cp.Variable()
+        cons = [L >> t * np.eye(n) for L in Ls] + [P << np.eye(n), P >> -np.eye(n)]
+        prob = cp.Problem(cp.Maximize(t), cons)
+    else:
+        zh = z0 / np.linalg.norm(z0)
+        cons = [L >> MARGIN * np.eye(n) for L in Ls]
+        prob = cp.Problem(cp.Maximize(zh @ P @ zh), cons)
+    try:
+        prob.solve(solver=solver)
+    except cp.error.SolverError:
+        prob.solve(solver="SCS", eps=1e-10, max_iters=200000)
+    if P.value is None:
+        return None, prob.status
+    Ph = (P.value + P.value.T) / 2
+    return Ph * q / a, prob.status
+
+
+def lower_bound(As, C, x0, solver=SOLVER):
+    """The certified best quadratic lower bound on ``J(x₀, σ)`` over all switching σ.
+
+    Parameters
+    ----------
+    As : sequence of (n, n) arrays
+        The closed loops (at least one Hurwitz, else the SDP is unbounded).
+    C : (p, n) array
+        Output; ``J = ∫₀^∞ yᵀy dt``.
+    x0 : (n,) array
+
+    Returns
+    -------
+    Bound
+    """
+    D, Az, Cz = _scaled(As, C)
+    z0 = np.asarray(x0, float) / D
+    Pz, status = _solve(Az, Cz, z0, solver)
+    if Pz is None:
+        raise SwitchingError(f"the lower-bound SDP failed ({status})")
+    solver_value = float(z0 @ Pz @ z0)
+    delta, P = 0.0, Pz
+    slack = min(_lmi_slack(A, P, Cz) for A in Az)
+    if slack < 0:
+        P0, status0 = _solve(Az, Cz, None, solver)
+        if P0 is None or min(_lmi_slack(A, P0, Cz) for A in Az) < 0:
+            raise SwitchingError("no strictly feasible point to back off to "
+                                 f"(Chebyshev centre: {status0}); the bound is not certified")
+        delta = 1e-12
+        while True:
+            P = (1 - delta) * Pz + delta * P0
+            slack = min(_lmi_slack(A, P, Cz) for A in Az)
+            if slack >= 0:
+                break
+            delta = min(1.0, 4 * delta)
+    value = float(z0 @ P @ z0)
+    value -= _gamma(P.size + 2) * float(np.abs(z0) @ np.abs(P) @ np.abs(z0))
+    return Bound(value, solver_value, D, P, delta, slack, status)
+
+
+# -- laws ----------------------------------------------------------------------------------
+def min_switching_matrix(A1, A2, C):
+    """Min-switching between two loops: ``S = P₁ − P₂`` (σ = 1 where ``xᵀSx ≤ 0``, i.e.
+    where loop 1's cost-to-go is the smaller), and ``(P₁, P₂)``."""
+    P1, P2 = cost_matrix(A1, C), cost_matrix(A2, C)
+    S = P1 - P2
+    return (S + S.T) / 2, (P1, P2)
+
+
+@dataclass
+class MetzlerLaw:
+    """A Lyapunov–Metzler law: ``S = P₁ − P₂``, guaranteed ``J ≤ guaranteed`` from x₀."""
+
+    S: np.ndarray
+    Ps: tuple
+    gamma: float
+    guaranteed: float
+
+
+def lyapunov_metzler(A1, A2, C, x0, gammas=None, solver=SOLVER):
+    """The Lyapunov–Metzler law for two loops with the smallest guaranteed cost from x₀.
+
+    For each γ of ``gammas`` (a line search; the conditions are bilinear in (γ, P)) and each
+    i, minimise ``x₀ᵀPᵢx₀`` subject to Pᵢ ⪰ 0 and ``AₖᵀPₖ + PₖAₖ + γ(Pₗ − Pₖ) + CᵀC ⪯ 0``
+    (k ≠ l); keep the best. γ = 0 (min-switching with the loops' own cost matrices, when both
+    loops are Hurwitz) is always a candidate. The guaranteed cost is the solver's value
+    checked: each returned (P₁, P₂) is tested with numpy and γ rejected if an LMI fails by
+    more than 1e-7 relative; the bound is then a solver value, not a certified one.
+    """
+    import cvxpy as cp
+    A1, A2 = np.asarray(A1, float), np.asarray(A2, float)
+    C = np.atleast_2d(np.asarray(C, float))
+    x0 = np.asarray(x0, float)
+    CtC = C.T @ C
+    n = A1.shape[0]
+    gammas = np.r_[0.0, np.logspace(-3, 2, 16)] if gammas is None else gammas
+    best = None
+    try:
+        S, Ps = min_switching_matrix(A1, A2, C)
+        best = MetzlerLaw(S, Ps, 0.0, min(float(x0 @ P @ x0) for P in Ps))
+    except SwitchingError:
+        pass
+    scale = max(np.linalg.norm(A1, 2), np.linalg.norm(A2, 2))
+    for g in gammas:
+        if g == 0:
+            continue
+        P1 = cp.Variable((n, n), symmetric=True)
+        P2 = cp.Variable((n, n), symmetric=True)
+        cons = [P1 >> 0, P2 >> 0,
+                (A1.T @ P1 + P1 @ A1 + g * (P2 - P1) + CtC) / scale << 0,
+                (A2.T @ P2 + P2 @ A2 + g * (P1 - P2) + CtC) / scale << 0]
+        for target in (P1, P2):
+            prob = cp.Problem(cp.Minimize(x0 @ target @ x0), cons)
+            try:
+                prob.solve(solver=solver)
+            except cp.error.SolverError:
+                continue
+            if P1.value is None:
+                continue
+            Q1, Q2 = (P1.value + P1.value.T) / 2, (P2.value + P2.value.T) / 2
+            worst = max(np.linalg.eigvalsh(A1.T @ Q1 + Q1 @ A1 + g * (Q2 - Q1) + CtC)[-1],
+                        np.linalg.eigvalsh(A2.T @ Q2 + Q2 @ A2 + g * (Q1 - Q2) + CtC)[-1])
+            if worst > 1e-7 * scale * max(np.linalg.norm(Q1), np.linalg.norm(Q2), 1.0):
+                continue
+            value = min(float(x0 @ Q1 @ x0), float(x0 @ Q2 @ x0))
+            if best is None or value < best.guaranteed:
+                S = (Q1 - Q2 + (Q1 - Q2).T) / 2
+                best = MetzlerLaw(S, (Q1, Q2), float(g), value)
+    if best is None:
+        raise SwitchingError("no Lyapunov–Metzler law found on the γ grid")
+    return best
+
+
+# -- J over [0, ∞) of a switched run --------------------------------------------------------
+@dataclass
+class InfiniteJ:
+    """``J_T ≤ J over [0, ∞) ≤ J_T + tail``; ``T`` the horizon simulated; ``run`` its Run."""
+
+    J_T: float
+    tail: float
+    T: float
+    run: object
+
+    @property
+    def J(self):
+        """The bracket's midpoint (its half-width is ``tail / 2``)."""
+        return self.J_T + self.tail / 2
+
+
+def infinite_horizon_J(A1, A2, S, C, x0, value, t_start=30.0, rtol=1e-9, t_max=3000.0,
+                       **simulate_kw):
+    """Bracket the switched ``∫₀^∞ yᵀy dt`` of ``σ = 1 if xᵀSx ≤ 0 else 2``.
+
+    ``value(x)``: the law's Lyapunov value (``dV/dt ≤ −yᵀy`` along its motion), so the tail
+    past T is at most ``value(x(T))``. The horizon doubles from ``t_start`` until the tail is
+    below ``rtol`` × J_T (or ``t_max``).
+    """
+    from pipeline.control.simulate import simulate_switched
+    T = float(t_start)
+    while True:
+        run = simulate_switched(A1, A2, S, C, x0, T, **simulate_kw)
+        xT = run.states(np.array([T]))[0]
+        tail = max(float(value(xT)), 0.0)
+        if tail <= rtol * max(run.J, 1e-300) or T >= t_max:
+            return InfiniteJ(run.J, tail, T, run)
+        T *= 2
