@@ -43,8 +43,9 @@ from pipeline.study.run import (Design, Response, design_loop, grid, measure, ru
                                 single_response, switched_responses)
 from pipeline.study.spec import (AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
                                  Lqr, Multistage, Pair, Place, RunKey, Study)
+from pipeline.study.spec import MinSwitching
 
 __all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
-           "AlgorithmII", "Disturbance", "Experiment", "Study", "Design", "Response",
+           "AlgorithmII", "MinSwitching", "Disturbance", "Experiment", "Study", "Design", "Response",
            "RunKey", "StudyResult", "design_loop", "grid", "measure", "single_response",
            "switched_responses", "switching_events", "run_study", "load_study", "parse_study"]

@@ -10,7 +10,7 @@ Schema (``data/README.md`` has it in full; ``data/studies/two_points.toml`` is a
     [points.NAME]   A, B, optional states, inputs, location
     [loops.NAME]    point, input or inputs, method = lqr | place | multistage | gain, and
                     rule, Q, R, output (lqr); poles (place); stages, growth (multistage); K
-    [law]           algorithm = "II" (output) | "I" (partner)
+    [law]           algorithm = "II" (output) | "I" (partner) | "min" (output: min-switching)
     [[pairs]]       master, alternate, optional name, optional [pairs.law]
     [[experiments]] name, output, x0 (table or list), optional disturbance =
                     {kind = "impulse" | "step", input | state, size}
@@ -30,6 +30,7 @@ from pipeline.io.model_file import parse_models
 from pipeline.io.values import read_toml
 from pipeline.study.spec import (AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
                                  Lqr, Multistage, Pair, Place, Study)
+from pipeline.study.spec import MinSwitching
 
 METHODS = ("lqr", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
@@ -158,7 +159,12 @@ def _law(spec, path, key):
         return AlgorithmII(out)
     if algorithm == "I":
         return AlgorithmI(_number(spec.get("partner", -1.0), path, f"{key}.partner"))
-    raise DataError(path, f"{key}.algorithm", f"unknown algorithm {algorithm!r} (I, II)")
+    if algorithm == "min":
+        out = spec.get("output")
+        if out is not None and not isinstance(out, str):
+            out = tuple(_numbers(out, path, f"{key}.output"))
+        return MinSwitching(out)
+    raise DataError(path, f"{key}.algorithm", f"unknown algorithm {algorithm!r} (I, II, min)")
 
 
 def _pair(i, spec, path):

@@ -19,6 +19,7 @@ from pipeline.runtime.parallel import in_parallel
 from pipeline.study.result import StudyResult
 from pipeline.study.spec import (AlgorithmI, AlgorithmII, Experiment, Gain, Lqr, Multistage,
                                  Place, RunKey)
+from pipeline.study.spec import MinSwitching
 
 __all__ = ["Design", "Response", "design_loop", "grid", "measure", "single_response",
            "switched_responses", "run_study"]
@@ -357,6 +358,10 @@ def _law_matrix(study, pair, law, d1, d2, C_exp):
             return switching_matrix(d1.A_cl, d2.A_cl, C)[0]
         if isinstance(law, AlgorithmI):
             return santarelli_matrix(*santarelli_vectors(d2.A_cl, partner=law.partner))
+        if isinstance(law, MinSwitching):
+            from pipeline.control.optimality import min_switching_matrix
+            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            return min_switching_matrix(d1.A_cl, d2.A_cl, C)[0]
     except SwitchingError as exc:
         raise SwitchingError(f"{where} ({law.describe()}): {exc}") from None
     raise DataError(study.source, f"pairs.{pair.label}.law", f"unknown law {law!r}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 __all__ = ["Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmII", "AlgorithmI",
+           "MinSwitching",
            "Disturbance", "Experiment", "Study", "RunKey"]
 
 
@@ -112,6 +113,18 @@ class AlgorithmI:
 
     def describe(self):
         return f"Algorithm I (partner {self.partner:g})"
+
+
+@dataclass(frozen=True)
+class MinSwitching:
+    """Min-switching (issue 20): σ = argminᵢ xᵀPᵢx, ``AᵢᵀPᵢ + PᵢAᵢ = −CᵀC`` (both loops
+    Hurwitz); S = P₁ − P₂. Never worse than the better loop alone over [0, ∞)
+    (``pipeline.control.optimality``). ``output`` as for :class:`AlgorithmII`."""
+
+    output: object = None
+
+    def describe(self):
+        return "min-switching" + (f" on {self.output}" if self.output is not None else "")
 
 
 # -- what to run -------------------------------------------------------------------------
