@@ -192,5 +192,18 @@ art.add_table("mp_ts_j_6_8-6_13", pd.DataFrame(perf),
               "pipeline.control.metrics, pipeline.control.simulate")
 run.add_switching_events(switched)
 
+# %% [markdown]
+# ## How far from optimal — certified lower bound and better laws (issue 20)
+
+# %%
+from pipeline.replication.optimality import add_optimality_section
+
+optimality = add_optimality_section(art, [
+    ({"scenario": sc, "input": inp, "output": out}, designs[(a, inp)].A_cl,
+     designs[(b, inp)].A_cl, models[a].output_row(out), x0)
+    for sc, (a, b) in SCENARIOS.items() for inp in INPUTS for out, x0 in EXPERIMENTS.items()],
+    T_END, "switched experiments of chapter 6 (3 scenarios × 4 inputs × Δδ, Δω)")
+
+
 # %%
 comparison = run.finish()

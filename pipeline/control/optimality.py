@@ -48,6 +48,7 @@ way, doubling the horizon until the bracket is narrow.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -167,7 +168,9 @@ def _solve(Az, Cz, z0=None, solver=SOLVER):
         cons = [L >> MARGIN * np.eye(n) for L in Ls]
         prob = cp.Problem(cp.Maximize(zh @ P @ zh), cons)
     try:
-        prob.solve(solver=solver)
+        with warnings.catch_warnings():      # "may be inaccurate": the check decides
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=solver)
     except cp.error.SolverError:
         prob.solve(solver="SCS", eps=1e-10, max_iters=200000)
     if P.value is None:
@@ -241,9 +244,10 @@ def lyapunov_metzler(A1, A2, C, x0, gammas=None, solver=SOLVER):
     For each γ of ``gammas`` (a line search; the conditions are bilinear in (γ, P)) and each
     i, minimise ``x₀ᵀPᵢx₀`` subject to Pᵢ ⪰ 0 and ``AₖᵀPₖ + PₖAₖ + γ(Pₗ − Pₖ) + CᵀC ⪯ 0``
     (k ≠ l); keep the best. γ = 0 (min-switching with the loops' own cost matrices, when both
-    loops are Hurwitz) is always a candidate. The guaranteed cost is the solver's value
-    checked: each returned (P₁, P₂) is tested with numpy and γ rejected if an LMI fails by
-    more than 1e-7 relative; the bound is then a solver value, not a certified one.
+    loops are Hurwitz) is always a candidate. Each solver answer is checked in floats as the
+    lower bound is (:func:`_lmi_slack` on the negated LMIs and on P₁, P₂, so that
+    ``−(AₖᵀPₖ + PₖAₖ + γ(Pₗ − Pₖ) + CᵀC) ⪰ 0`` and ``Pₖ ⪰ 0`` hold exactly) and γ rejected if
+    it fails: the guaranteed cost is then certified (rounded up by its rounding bound).
     """
     import cvxpy as cp
     A1, A2 = np.asarray(A1, float), np.asarray(A2, float)
@@ -251,7 +255,7 @@ def lyapunov_metzler(A1, A2, C, x0, gammas=None, solver=SOLVER):
     x0 = np.asarray(x0, float)
     CtC = C.T @ C
     n = A1.shape[0]
-    gammas = np.r_[0.0, np.logspace(-3, 2, 16)] if gammas is None else gammas
+    gammas = np.r_[0.0, np.logspace(-3, 4, 22)] if gammas is None else gammas
     best = None
     try:
         S, Ps = min_switching_matrix(A1, A2, C)
@@ -264,23 +268,26 @@ def lyapunov_metzler(A1, A2, C, x0, gammas=None, solver=SOLVER):
             continue
         P1 = cp.Variable((n, n), symmetric=True)
         P2 = cp.Variable((n, n), symmetric=True)
-        cons = [P1 >> 0, P2 >> 0,
-                (A1.T @ P1 + P1 @ A1 + g * (P2 - P1) + CtC) / scale << 0,
-                (A2.T @ P2 + P2 @ A2 + g * (P1 - P2) + CtC) / scale << 0]
+        eye = np.eye(n)
+        cons = [P1 >> MARGIN * eye, P2 >> MARGIN * eye,
+                (A1.T @ P1 + P1 @ A1 + g * (P2 - P1) + CtC) / scale << -MARGIN * eye,
+                (A2.T @ P2 + P2 @ A2 + g * (P1 - P2) + CtC) / scale << -MARGIN * eye]
         for target in (P1, P2):
             prob = cp.Problem(cp.Minimize(x0 @ target @ x0), cons)
             try:
-                prob.solve(solver=solver)
+                with warnings.catch_warnings():      # "may be inaccurate": checked below
+                    warnings.simplefilter("ignore", UserWarning)
+                    prob.solve(solver=solver)
             except cp.error.SolverError:
                 continue
-            if P1.value is None:
+            if P1.value is None or prob.status != "optimal":
                 continue
             Q1, Q2 = (P1.value + P1.value.T) / 2, (P2.value + P2.value.T) / 2
-            worst = max(np.linalg.eigvalsh(A1.T @ Q1 + Q1 @ A1 + g * (Q2 - Q1) + CtC)[-1],
-                        np.linalg.eigvalsh(A2.T @ Q2 + Q2 @ A2 + g * (Q1 - Q2) + CtC)[-1])
-            if worst > 1e-7 * scale * max(np.linalg.norm(Q1), np.linalg.norm(Q2), 1.0):
+            if not _metzler_holds(A1, A2, Q1, Q2, g, C):
                 continue
             value = min(float(x0 @ Q1 @ x0), float(x0 @ Q2 @ x0))
+            value += _gamma(n * n + 2) * max(float(np.abs(x0) @ np.abs(Q) @ np.abs(x0))
+                                             for Q in (Q1, Q2))
             if best is None or value < best.guaranteed:
                 S = (Q1 - Q2 + (Q1 - Q2).T) / 2
                 best = MetzlerLaw(S, (Q1, Q2), float(g), value)
@@ -289,15 +296,38 @@ def lyapunov_metzler(A1, A2, C, x0, gammas=None, solver=SOLVER):
     return best
 
 
+def _metzler_holds(A1, A2, Q1, Q2, g, C):
+    """The Lyapunov–Metzler conditions for (Q1, Q2, γ), certified in floats: ``Qₖ ⪰ 0`` and
+    ``−(AₖᵀQₖ + QₖAₖ + γ(Qₗ − Qₖ) + CᵀC) ⪰ 0`` with the rounding margins of
+    :func:`_lmi_slack` (the γ terms' rounding added to them)."""
+    n = A1.shape[0]
+    CtC = C.T @ C
+    for A, Qk, Ql in ((A1, Q1, Q2), (A2, Q2, Q1)):
+        L = A.T @ Qk
+        L = L + L.T + g * (Ql - Qk) + CtC
+        L = -(L + L.T) / 2
+        e_round = _gamma(n + 6) * (2 * np.linalg.norm(np.abs(A).T @ np.abs(Qk))
+                                   + 2 * g * (np.linalg.norm(Ql) + np.linalg.norm(Qk))
+                                   + 2 * np.linalg.norm(np.abs(C).T @ np.abs(C)))
+        e_eig = EIG_FACTOR * n * U * np.linalg.norm(L)
+        if np.linalg.eigvalsh(L)[0] < 1.0000001 * (e_round + e_eig):
+            return False
+        if np.linalg.eigvalsh(Qk)[0] < EIG_FACTOR * n * U * np.linalg.norm(Qk):
+            return False
+    return True
+
+
 # -- J over [0, ∞) of a switched run --------------------------------------------------------
 @dataclass
 class InfiniteJ:
-    """``J_T ≤ J over [0, ∞) ≤ J_T + tail``; ``T`` the horizon simulated; ``run`` its Run."""
+    """``J_T ≤ J over [0, ∞) ≤ J_T + tail``; ``T`` the horizon simulated; ``run`` its Run;
+    ``J_start``: J over the first horizon tried (``t_start``, e.g. the thesis's)."""
 
     J_T: float
     tail: float
     T: float
     run: object
+    J_start: float = float("nan")
 
     @property
     def J(self):
@@ -315,10 +345,66 @@ def infinite_horizon_J(A1, A2, S, C, x0, value, t_start=30.0, rtol=1e-9, t_max=3
     """
     from pipeline.control.simulate import simulate_switched
     T = float(t_start)
+    J_start = None
     while True:
         run = simulate_switched(A1, A2, S, C, x0, T, **simulate_kw)
+        J_start = run.J if J_start is None else J_start
         xT = run.states(np.array([T]))[0]
         tail = max(float(value(xT)), 0.0)
         if tail <= rtol * max(run.J, 1e-300) or T >= t_max:
-            return InfiniteJ(run.J, tail, T, run)
+            return InfiniteJ(run.J, tail, T, run, J_start)
         T *= 2
+
+
+def gap_row(A1, A2, C, x0, horizon, metzler=True, **simulate_kw):
+    """One row of the gap table for the pair (A1 master, A2): the certified bound, each loop
+    over [0, ∞), Algorithm II and min-switching (J over the horizon and over [0, ∞)), the
+    Lyapunov–Metzler law's guaranteed cost and J, the best law, the certified gaps
+    ``(J − bound)/bound`` (J over [0, ∞), upper end of its bracket)."""
+    from pipeline.control.switching import switching_matrix
+    A1, A2 = np.asarray(A1, float), np.asarray(A2, float)
+    C, x0 = np.atleast_2d(np.asarray(C, float)), np.asarray(x0, float)
+    b = lower_bound([A1, A2], C, x0)
+    row = {"bound": b.value, "bound_solver": b.solver_value, "backoff": b.delta}
+    singles = {}
+    for name, A in (("loop1", A1), ("loop2", A2)):
+        try:
+            singles[name] = single_J_infinite(A, C, x0)
+        except SwitchingError:
+            singles[name] = float("inf")
+        row[f"{name}_J_inf"] = singles[name]
+    laws = {}
+    S, T0 = switching_matrix(A1, A2, C)
+    laws["II"] = infinite_horizon_J(A1, A2, S, C, x0, lambda x: x @ T0 @ x, horizon,
+                                    **simulate_kw)
+    if np.isfinite(singles["loop2"]):
+        S, (P1, P2) = min_switching_matrix(A1, A2, C)
+        laws["min"] = infinite_horizon_J(A1, A2, S, C, x0,
+                                         lambda x: min(x @ P1 @ x, x @ P2 @ x), horizon,
+                                         **simulate_kw)
+    if metzler:
+        try:
+            lm = lyapunov_metzler(A1, A2, C, x0)
+        except SwitchingError:
+            lm = None
+        if lm is not None and lm.gamma > 0:
+            Q1, Q2 = lm.Ps
+            laws["LM"] = infinite_horizon_J(A1, A2, lm.S, C, x0,
+                                            lambda x: min(x @ Q1 @ x, x @ Q2 @ x), horizon,
+                                            **simulate_kw)
+        row["LM_gamma"] = lm.gamma if lm is not None else float("nan")
+        row["LM_guaranteed"] = lm.guaranteed if lm is not None else float("nan")
+    for name in ("II", "min", "LM"):
+        r = laws.get(name)
+        row[f"{name}_J_horizon"] = r.J_start if r else float("nan")
+        row[f"{name}_J_inf"] = r.J_T + r.tail if r else float("nan")
+        row[f"{name}_tail"] = r.tail if r else float("nan")
+    if "LM" not in laws and "min" in laws and metzler:     # γ = 0: the LM law is min-switching
+        row["LM_J_inf"] = row["min_J_inf"]
+    cands = {"loop1": singles["loop1"], "loop2": singles["loop2"],
+             **{k: row[f"{k}_J_inf"] for k in laws}}
+    best = min(cands, key=cands.get)
+    row["best"], row["best_J_inf"] = best, cands[best]
+    row["gap_II"] = (row["II_J_inf"] - b.value) / b.value
+    row["gap_best"] = (cands[best] - b.value) / b.value
+    return row

@@ -1,0 +1,94 @@
+"""The chapters' "how far from optimal" section (issue 20): the gap table of a chapter's
+switched experiments and its one-sentence summary.
+
+Each row is :func:`pipeline.control.optimality.gap_row` of one (pair of loops, x₀, output):
+the certified lower bound on J over [0, ∞) for *every* switching signal between the two loops,
+each loop alone, Algorithm II, min-switching and the Lyapunov–Metzler law (J over the thesis's
+horizon and over [0, ∞)), the best of them, and the certified gaps (J − bound)/bound.
+"""
+from __future__ import annotations
+
+import pandas as pd
+
+from pipeline.control.optimality import gap_row
+from pipeline.runtime.parallel import in_parallel
+
+__all__ = ["gap_table", "summary_sentence", "add_optimality_section", "COLUMNS"]
+
+COLUMNS = {
+    "bound": "lower bound (certified)",
+    "loop1_J_inf": "J∞ A1 alone",
+    "loop2_J_inf": "J∞ A2 alone",
+    "II_J_horizon": "J_T Algorithm II",
+    "II_J_inf": "J∞ Algorithm II",
+    "min_J_horizon": "J_T min-switching",
+    "min_J_inf": "J∞ min-switching",
+    "LM_gamma": "Lyapunov–Metzler γ",
+    "LM_guaranteed": "Lyapunov–Metzler guaranteed J∞",
+    "LM_J_inf": "J∞ Lyapunov–Metzler",
+    "best": "best law",
+    "best_J_inf": "J∞ best",
+    "gap_II": "gap Algorithm II",
+    "gap_best": "gap best",
+    "backoff": "back-off δ",
+    "bound_solver": "SDP value (before certification)",
+}
+
+
+def gap_table(cases, horizon):
+    """``cases``: a list of ``(labels, A1, A2, C, x0)`` (labels: a dict of the row's key
+    columns); returns the gap table, one row per case, in order."""
+    rows = in_parallel(gap_row, [(A1, A2, C, x0, horizon) for _, A1, A2, C, x0 in cases],
+                       what="optimality gaps")
+    out = []
+    for (labels, *_), row in zip(cases, rows):
+        out.append({**labels, **{COLUMNS[k]: (float(row[k]) if k != "best" else row[k])
+                                 for k in COLUMNS}})
+    return pd.DataFrame(out)
+
+
+def summary_sentence(df, what="experiments"):
+    """"Algorithm II leaves at most X % of J above the certified optimum; law Y gets within
+    Z %" — one sentence over the table."""
+    g2, gb = df[COLUMNS["gap_II"]], df[COLUMNS["gap_best"]]
+    worst = df.loc[g2.idxmax()]
+    near = int((g2 <= 0.05).sum())
+    laws = df[COLUMNS["best"]].value_counts()
+    law_text = ", ".join(f"{_law_name(k)} {v}" for k, v in laws.items())
+    return (f"**How far from optimal.** Over the {len(df)} {what}, Algorithm II's J over "
+            f"[0, ∞) is at most {100 * g2.max():.1f} % above the certified lower bound "
+            f"(median {100 * g2.median():.1f} %; within 5 % in {near} of {len(df)}; the worst: "
+            f"{_key(worst)}); the best law found (best per row: {law_text}) is within "
+            f"{100 * gb.max():.1f} % (median {100 * gb.median():.1f} %). The bound is a "
+            "quadratic certificate, so a gap is an upper bound on the distance to the "
+            "optimum, not the distance itself.")
+
+
+def _law_name(key):
+    return {"II": "Algorithm II", "min": "min-switching", "LM": "Lyapunov–Metzler",
+            "loop1": "A1 alone", "loop2": "A2 alone"}.get(key, key)
+
+
+def _key(row):
+    keys = [c for c in row.index if c not in COLUMNS.values()]
+    return ", ".join(f"{c} {row[c]}" for c in keys)
+
+
+def add_optimality_section(art, cases, horizon, what="experiments"):
+    """Compute the gap table, add it as ``tables/optimality.csv`` and the summary to the
+    report; returns the table."""
+    df = gap_table(cases, horizon)
+    art.report.text("For each switched experiment: a certified lower bound on J over [0, ∞) "
+                    "for every switching signal between the same two loops (the best x₀ᵀPx₀ "
+                    "with AᵢᵀP + PAᵢ + CᵀC ⪰ 0 for both loops, an SDP solved by Clarabel and "
+                    "certified in floating point), each loop alone, Algorithm II, "
+                    "min-switching (σ = argmin xᵀPᵢx) and the Lyapunov–Metzler law (Geromel "
+                    "& Colaneri; γ by line search), J over the thesis's horizon "
+                    f"(T = {horizon:g} s) and over [0, ∞) (the tail bracketed by each law's "
+                    "Lyapunov value), and the gap (J∞ − bound)/bound. Made by "
+                    "`pipeline.control.optimality`.")
+    art.report.text(summary_sentence(df, what))
+    art.add_table("optimality", df, "How far from optimal: certified lower bound, each loop, "
+                  "Algorithm II, min-switching, Lyapunov–Metzler; gap = (J∞ − bound)/bound",
+                  "pipeline.control.optimality.gap_row")
+    return df

@@ -1,0 +1,109 @@
+"""Issue 20: the certified lower bound on J over all switching, and the laws that do better.
+
+The bound holds for every switching signal whose state tends to 0, so it must sit below J of
+every law here (each loop alone, Algorithm II, min-switching), on hundreds of random stable
+pairs; it is tight where one loop is optimal from every x₀ (A₂ = A₁, or A₂ = A₁ slowed down);
+min-switching never does worse than the better loop; a 2-state case has a known answer.
+"""
+import numpy as np
+import pytest
+
+pytest.importorskip("cvxpy")
+
+from pipeline.control import optimality as opt                       # noqa: E402
+from pipeline.control.simulate import simulate_switched              # noqa: E402
+from pipeline.control.switching import switching_matrix             # noqa: E402
+
+
+def _stable(rng, n):
+    A = rng.normal(size=(n, n))
+    return A - (np.linalg.eigvals(A).real.max() + rng.uniform(0.2, 1.5)) * np.eye(n)
+
+
+def _pairs(seed, count, n=2):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield _stable(rng, n), _stable(rng, n), rng.normal(size=(1, n)), rng.normal(size=n)
+
+
+def test_bound_is_certified_and_below_each_loop_on_hundreds_of_pairs():
+    for A1, A2, C, x0 in _pairs(1, 200, n=3):
+        b = opt.lower_bound([A1, A2], C, x0)
+        assert opt.check_certificate([A1, A2], C, b.D, b.Pz)
+        J1, J2 = opt.single_J_infinite(A1, C, x0), opt.single_J_infinite(A2, C, x0)
+        assert b.value <= min(J1, J2) * (1 + 1e-12)
+        assert b.value <= b.solver_value + 1e-12 * abs(b.solver_value)
+
+
+def test_bound_below_switched_laws_and_min_switching_below_best_loop():
+    for A1, A2, C, x0 in _pairs(2, 100):
+        b = opt.lower_bound([A1, A2], C, x0)
+        J1, J2 = opt.single_J_infinite(A1, C, x0), opt.single_J_infinite(A2, C, x0)
+        S, (P1, P2) = opt.min_switching_matrix(A1, A2, C)
+        ms = opt.infinite_horizon_J(A1, A2, S, C, x0, lambda x: min(x @ P1 @ x, x @ P2 @ x),
+                                    t_start=20.0)
+        assert ms.tail <= 1e-9 * ms.J_T + 1e-300
+        assert b.value <= ms.J_T * (1 + 1e-9)
+        assert ms.J_T <= min(J1, J2) * (1 + 1e-7) + 1e-12
+        S2, T0 = switching_matrix(A1, A2, C)
+        a2 = opt.infinite_horizon_J(A1, A2, S2, C, x0, lambda x: x @ T0 @ x, t_start=20.0)
+        assert b.value <= a2.J_T * (1 + 1e-9)
+        assert a2.J_T <= J1 * (1 + 1e-7) + 1e-12     # Algorithm II's own guarantee
+
+
+def test_bound_is_tight_where_one_loop_is_optimal_for_every_x0():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        n = 3
+        A1, C, x0 = _stable(rng, n), rng.normal(size=(1, n)), rng.normal(size=n)
+        J1 = opt.single_J_infinite(A1, C, x0)
+        for A2 in (A1, 0.5 * A1):      # the same loop; the same loop at half speed (J doubles)
+            b = opt.lower_bound([A1, A2], C, x0)
+            assert abs(b.value - J1) <= 1e-6 * J1
+
+
+def test_two_state_case_with_a_known_answer():
+    """A₁ = −I, A₂ = −2I, C = e₁ᵀ: faster decay always costs less, so J* = x₁²/4 (loop 2
+    throughout); the bound, min-switching and Algorithm II all find it."""
+    A1, A2, C = -np.eye(2), -2 * np.eye(2), np.array([[1.0, 0.0]])
+    x0 = np.array([0.7, -1.3])
+    b = opt.lower_bound([A1, A2], C, x0)
+    assert abs(b.value - 0.7 ** 2 / 4) <= 1e-8
+    S, (P1, P2) = opt.min_switching_matrix(A1, A2, C)
+    assert np.allclose(P1, [[0.5, 0], [0, 0]]) and np.allclose(P2, [[0.25, 0], [0, 0]])
+    run = simulate_switched(A1, A2, S, C, x0, 40.0)
+    assert abs(run.J - 0.7 ** 2 / 4) <= 1e-9
+
+
+def test_stiff_loops_are_scaled_and_still_certified():
+    """Chapter 4's coordinated loop has an eigenvalue near −1e4: the bound stays certified
+    and below each loop."""
+    rng = np.random.default_rng(4)
+    T = np.diag([1.0, 30.0, 1e-2, 1e3])
+    for _ in range(10):
+        A1 = T @ _stable(rng, 4) @ np.linalg.inv(T) - np.diag([0, 0, 0, 1e4])
+        A2 = T @ _stable(rng, 4) @ np.linalg.inv(T)
+        assert np.all(np.linalg.eigvals(A1).real < 0)
+        C, x0 = rng.normal(size=(1, 4)) @ np.linalg.inv(T), T @ rng.normal(size=4)
+        b = opt.lower_bound([A1, A2], C, x0)
+        assert opt.check_certificate([A1, A2], C, b.D, b.Pz)
+        assert b.value <= min(opt.single_J_infinite(A, C, x0) for A in (A1, A2)) * (1 + 1e-9)
+        assert b.value > 0
+
+
+def test_lyapunov_metzler_guarantee_holds():
+    for A1, A2, C, x0 in _pairs(5, 6):
+        lm = opt.lyapunov_metzler(A1, A2, C, x0, gammas=[0.0, 0.1, 1.0, 10.0])
+        Q1, Q2 = lm.Ps
+        r = opt.infinite_horizon_J(A1, A2, lm.S, C, x0, lambda x: min(x @ Q1 @ x, x @ Q2 @ x),
+                                   t_start=20.0)
+        assert r.J_T <= lm.guaranteed * (1 + 1e-7)
+        assert opt.lower_bound([A1, A2], C, x0).value <= lm.guaranteed * (1 + 1e-9)
+
+
+def test_min_switching_in_a_study_file():
+    from pipeline.study.file import _law
+    from pipeline.study.spec import MinSwitching
+    assert _law({"algorithm": "min"}, "x.toml", "law") == MinSwitching()
+    assert _law({"algorithm": "min", "output": "angle"}, "x.toml", "law") == \
+        MinSwitching("angle")
