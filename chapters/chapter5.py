@@ -494,5 +494,16 @@ for (x, ctrl), y in noisy.items():      # seed SEEDS[0], every 10 ms
 run.add_switching_events(switched)
 ESS_DEFINITION = f" Ess: RMS of Δω over the last {ESS_WINDOW:g} s of a noisy run."
 
+# %% [markdown]
+# ## How far from optimal — certified lower bound and better laws (issue 20)
+
+# %%
+from pipeline.replication.optimality import add_optimality_section
+
+optimality = add_optimality_section(art, [
+    ({"case": case, "master": a, "alternate": b}, loops[(case, a)], loops[(case, b)], C, X0)
+    for case, a, b in S], T_END, "switched pairs of chapter 5 (cases I.(i), I.(ii))")
+
+
 # %%
 comparison = run.finish(extra_definitions=ESS_DEFINITION)

@@ -335,5 +335,18 @@ art.add_table("mp_ts_j_7_5-7_13", pd.DataFrame(perf),
               "pipeline.control.metrics, pipeline.control.simulate")
 run.add_switching_events(switched)
 
+# %% [markdown]
+# ## How far from optimal — certified lower bound and better laws (issue 20)
+
+# %%
+from pipeline.replication.optimality import add_optimality_section
+
+optimality = add_optimality_section(art, [
+    ({"case": case, "output": out}, designs[(load, k1)].A_cl, designs[(load, k2)].A_cl,
+     models[load].output_row(out), x0)
+    for case, (load, k1, k2) in CASES.items() for out, x0 in EXPERIMENTS.items()],
+    T_END, "switched experiments of chapter 7 (cases × Δδ, Δω)")
+
+
 # %%
 comparison = run.finish()

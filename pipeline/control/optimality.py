@@ -317,6 +317,9 @@ def _metzler_holds(A1, A2, Q1, Q2, g, C):
     return True
 
 
+ALG_I_HORIZONS = (1, 4, 8)
+
+
 # -- J over [0, ∞) of a switched run --------------------------------------------------------
 @dataclass
 class InfiniteJ:
@@ -356,11 +359,16 @@ def infinite_horizon_J(A1, A2, S, C, x0, value, t_start=30.0, rtol=1e-9, t_max=3
         T *= 2
 
 
-def gap_row(A1, A2, C, x0, horizon, metzler=True, **simulate_kw):
+def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, **simulate_kw):
     """One row of the gap table for the pair (A1 master, A2): the certified bound, each loop
     over [0, ∞), Algorithm II and min-switching (J over the horizon and over [0, ∞)), the
     Lyapunov–Metzler law's guaranteed cost and J, the best law, the certified gaps
-    ``(J − bound)/bound`` (J over [0, ∞), upper end of its bracket)."""
+    ``(J − bound)/bound`` (J over [0, ∞), upper end of its bracket).
+
+    ``algorithm_I``: Algorithm I's matrix (``santarelli_matrix``), where the thesis uses it.
+    It has no Lyapunov value to bound its tail: its "J∞" is J over ``ALG_I_HORIZONS`` × the
+    horizon, with ``I_tail`` the change from the previous multiple (an estimate, not a
+    bracket)."""
     from pipeline.control.switching import switching_matrix
     A1, A2 = np.asarray(A1, float), np.asarray(A2, float)
     C, x0 = np.atleast_2d(np.asarray(C, float)), np.asarray(x0, float)
@@ -394,6 +402,12 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, **simulate_kw):
                                             **simulate_kw)
         row["LM_gamma"] = lm.gamma if lm is not None else float("nan")
         row["LM_guaranteed"] = lm.guaranteed if lm is not None else float("nan")
+    if algorithm_I is not None:
+        from pipeline.control.simulate import simulate_switched
+        Js = [simulate_switched(A1, A2, algorithm_I, C, x0, k * horizon, **simulate_kw).J
+              for k in ALG_I_HORIZONS]
+        row["I_J_horizon"], row["I_J_inf"], row["I_tail"] = Js[0], Js[-1], Js[-1] - Js[-2]
+        laws["I"] = None
     for name in ("II", "min", "LM"):
         r = laws.get(name)
         row[f"{name}_J_horizon"] = r.J_start if r else float("nan")
@@ -401,10 +415,12 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, **simulate_kw):
         row[f"{name}_tail"] = r.tail if r else float("nan")
     if "LM" not in laws and "min" in laws and metzler:     # γ = 0: the LM law is min-switching
         row["LM_J_inf"] = row["min_J_inf"]
-    cands = {"loop1": singles["loop1"], "loop2": singles["loop2"],
-             **{k: row[f"{k}_J_inf"] for k in laws}}
+    cands = {**{k: row[f"{k}_J_inf"] for k in laws if np.isfinite(row[f"{k}_J_inf"])},
+             "loop1": singles["loop1"], "loop2": singles["loop2"]}     # ties: the laws
     best = min(cands, key=cands.get)
     row["best"], row["best_J_inf"] = best, cands[best]
     row["gap_II"] = (row["II_J_inf"] - b.value) / b.value
+    if algorithm_I is not None:
+        row["gap_I"] = (row["I_J_inf"] - b.value) / b.value
     row["gap_best"] = (cands[best] - b.value) / b.value
     return row

@@ -23,12 +23,15 @@ COLUMNS = {
     "II_J_inf": "J∞ Algorithm II",
     "min_J_horizon": "J_T min-switching",
     "min_J_inf": "J∞ min-switching",
+    "I_J_horizon": "J_T Algorithm I",
+    "I_J_inf": "J(8T) Algorithm I",
     "LM_gamma": "Lyapunov–Metzler γ",
     "LM_guaranteed": "Lyapunov–Metzler guaranteed J∞",
     "LM_J_inf": "J∞ Lyapunov–Metzler",
     "best": "best law",
     "best_J_inf": "J∞ best",
     "gap_II": "gap Algorithm II",
+    "gap_I": "gap Algorithm I",
     "gap_best": "gap best",
     "backoff": "back-off δ",
     "bound_solver": "SDP value (before certification)",
@@ -36,14 +39,20 @@ COLUMNS = {
 
 
 def gap_table(cases, horizon):
-    """``cases``: a list of ``(labels, A1, A2, C, x0)`` (labels: a dict of the row's key
-    columns); returns the gap table, one row per case, in order."""
-    rows = in_parallel(gap_row, [(A1, A2, C, x0, horizon) for _, A1, A2, C, x0 in cases],
-                       what="optimality gaps")
+    """``cases``: a list of ``(labels, A1, A2, C, x0)`` or ``(labels, A1, A2, C, x0, M)``
+    with M Algorithm I's matrix where the thesis uses it (labels: a dict of the row's key
+    columns); returns the gap table, one row per case, in order. The Algorithm I columns
+    appear only when some case has M."""
+    args = [(c[1], c[2], c[3], c[4], horizon, True, c[5] if len(c) > 5 else None)
+            for c in cases]
+    rows = in_parallel(gap_row, args, what="optimality gaps")
+    with_I = any(len(c) > 5 for c in cases)
+    keys = [k for k in COLUMNS if with_I or k not in ("I_J_horizon", "I_J_inf", "gap_I")]
     out = []
     for (labels, *_), row in zip(cases, rows):
-        out.append({**labels, **{COLUMNS[k]: (float(row[k]) if k != "best" else row[k])
-                                 for k in COLUMNS}})
+        out.append({**labels, **{COLUMNS[k]: (row[k] if k == "best" else
+                                              float(row.get(k, float("nan"))))
+                                 for k in keys}})
     return pd.DataFrame(out)
 
 
@@ -55,17 +64,21 @@ def summary_sentence(df, what="experiments"):
     near = int((g2 <= 0.05).sum())
     laws = df[COLUMNS["best"]].value_counts()
     law_text = ", ".join(f"{_law_name(k)} {v}" for k, v in laws.items())
+    g1 = df.get(COLUMNS["gap_I"])
+    alg_I = ("" if g1 is None or not g1.notna().any() else
+             f" (Algorithm I, where the thesis uses it: at most {100 * g1.max():.1f} %, J over "
+             "8T)")
     return (f"**How far from optimal.** Over the {len(df)} {what}, Algorithm II's J over "
             f"[0, ∞) is at most {100 * g2.max():.1f} % above the certified lower bound "
             f"(median {100 * g2.median():.1f} %; within 5 % in {near} of {len(df)}; the worst: "
-            f"{_key(worst)}); the best law found (best per row: {law_text}) is within "
+            f"{_key(worst)}){alg_I}; the best law found (best per row: {law_text}) is within "
             f"{100 * gb.max():.1f} % (median {100 * gb.median():.1f} %). The bound is a "
             "quadratic certificate, so a gap is an upper bound on the distance to the "
             "optimum, not the distance itself.")
 
 
 def _law_name(key):
-    return {"II": "Algorithm II", "min": "min-switching", "LM": "Lyapunov–Metzler",
+    return {"II": "Algorithm II", "I": "Algorithm I", "min": "min-switching", "LM": "Lyapunov–Metzler",
             "loop1": "A1 alone", "loop2": "A2 alone"}.get(key, key)
 
 
