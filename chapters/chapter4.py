@@ -662,5 +662,23 @@ art.add_table("hard_cases_by_item", by_item.reset_index(),
               "are explained (a reading, or the cause stated in the item's differs_note)",
               "pipeline.replication.compare.Ledger.table")
 
+# %% [markdown]
+# ## How far from optimal — certified lower bound and better laws (issue 20)
+
+# %%
+from pipeline.replication.optimality import add_optimality_section
+
+optimality = add_optimality_section(art, [
+    *[({"study": "4.2 PSS", "input": "PSS", "output": out, "T": T_END}, A1_pss, A2_pss,
+       pss.output_row(out), x0, M_pss, T_END) for out, x0 in EXPERIMENTS.items()],
+    *[({"study": "4.3 UPFC", "input": inp, "output": "d_omega", "T": T_UPFC},
+       upfc_designs[(inp, "K1")].A_cl, upfc_designs[(inp, "K2")].A_cl,
+       upfc.output_row("d_omega"), EXPERIMENTS["d_omega"], None, T_UPFC)
+      for inp in UPFC_INPUTS],
+    *[({"study": "4.6 coordinated", "input": "PSS + deltaE", "output": out, "T": T_END},
+       A1c, A2c, coord.output_row(out), x0, Mc, T_END) for out, x0 in EXPERIMENTS.items()]],
+    T_END, "switched experiments of chapter 4 (§4.2 PSS, §4.3 UPFC, §4.6 coordinated)")
+
+
 # %%
 comparison = run.finish()

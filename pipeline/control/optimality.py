@@ -58,11 +58,13 @@ from pipeline.errors import SwitchingError
 
 __all__ = ["cost_matrix", "single_J_infinite", "scaling", "lower_bound", "Bound",
            "check_certificate", "min_switching_matrix", "lyapunov_metzler", "MetzlerLaw",
-           "infinite_horizon_J", "InfiniteJ", "SOLVER"]
+           "infinite_horizon_J", "InfiniteJ", "SOLVER", "zero_output_equilibrium", "gap_row"]
 
 SOLVER = "CLARABEL"
 U = np.finfo(float).eps / 2          # unit roundoff
 MARGIN = 1e-9                        # the SDP's interior margin τ (on the normalised LMIs)
+MARGINS = (1e-9, 1e-7, 1e-5, 1e-3)   # tried in turn when a solution fails the check
+CENTRE_RADIUS = 1e3                  # the Chebyshev centre's box (normalised P)
 EIG_FACTOR = 10.0                    # e_eig = EIG_FACTOR · n · u · ‖L‖_F
 
 
@@ -149,37 +151,50 @@ def _scaled(As, C):
     return D, Az, Cz
 
 
-def _solve(Az, Cz, z0=None, solver=SOLVER):
-    """The normalised SDP: ``max ẑ₀ᵀP̂ẑ₀`` (or, without z0, the Chebyshev centre
-    ``max t: L̂ᵢ ⪰ tI, −I ⪯ P̂ ⪯ I``); returns ``P̃`` (z coordinates) and the status."""
+def _solve(Az, Cz, z0=None, solver=SOLVER, margin=MARGIN):
+    """The normalised SDP: ``max ẑ₀ᵀP̂ẑ₀`` with ``L̂ᵢ ⪰ margin·I`` (or, without z0, the
+    Chebyshev centre ``max t: L̂ᵢ ⪰ tI, −R·I ⪯ P̂ ⪯ R·I``, R = ``CENTRE_RADIUS``); returns
+    ``P̃`` (z coordinates) and the status. The time scale a divides every Aᵢ: ``max ‖Aᵢ‖``
+    first; where the solver fails or is inaccurate (stiff loops: ch. 4's −1e4 eigenvalue
+    leaves the slow part at 1e-4 of the scale), its square root, twice that, its fourth
+    root, 1; SCS last."""
     import cvxpy as cp
     n = Az[0].shape[0]
-    a = max(np.linalg.norm(A, 2) for A in Az)
+    top = max(np.linalg.norm(A, 2) for A in Az)
     CtC = Cz.T @ Cz
     q = max(np.linalg.norm(CtC, 2), 1e-300)
-    P = cp.Variable((n, n), symmetric=True)
-    Ls = [(A / a).T @ P + P @ (A / a) + CtC / q for A in Az]
-    if z0 is None:
-        t = cp.Variable()
-        cons = [L >> t * np.eye(n) for L in Ls] + [P << np.eye(n), P >> -np.eye(n)]
-        prob = cp.Problem(cp.Maximize(t), cons)
-    else:
-        zh = z0 / np.linalg.norm(z0)
-        cons = [L >> MARGIN * np.eye(n) for L in Ls]
-        prob = cp.Problem(cp.Maximize(zh @ P @ zh), cons)
-    try:
-        with warnings.catch_warnings():      # "may be inaccurate": the check decides
-            warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver=solver)
-    except cp.error.SolverError:
-        prob.solve(solver="SCS", eps=1e-10, max_iters=200000)
-    if P.value is None:
-        return None, prob.status
-    Ph = (P.value + P.value.T) / 2
-    return Ph * q / a, prob.status
+    status, fallback = "not solved", None
+    scales = (top, np.sqrt(top), 2 * np.sqrt(top), top ** 0.25, 1.0)
+    for a, name in [*((a, solver) for a in scales), (top, "SCS")]:
+        P = cp.Variable((n, n), symmetric=True)
+        Ls = [(A / a).T @ P + P @ (A / a) + CtC / q for A in Az]
+        if z0 is None:
+            t = cp.Variable()
+            cons = [L >> t * np.eye(n) for L in Ls] + [P << CENTRE_RADIUS * np.eye(n),
+                                                       P >> -CENTRE_RADIUS * np.eye(n)]
+            prob = cp.Problem(cp.Maximize(t), cons)
+        else:
+            zh = z0 / np.linalg.norm(z0)
+            cons = [L >> margin * np.eye(n) for L in Ls]
+            prob = cp.Problem(cp.Maximize(zh @ P @ zh), cons)
+        kw = {"eps": 1e-10, "max_iters": 200000} if name == "SCS" else {}
+        try:
+            with warnings.catch_warnings():      # "may be inaccurate": the check decides
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=name, **kw)
+        except cp.error.SolverError:
+            status = f"{name} failed"
+            continue
+        status = prob.status
+        if P.value is not None and status in ("optimal", "optimal_inaccurate"):
+            Ph = (P.value + P.value.T) / 2 * q / a
+            if status == "optimal":
+                return Ph, status
+            fallback = fallback or (Ph, status)      # an inaccurate answer only as a last resort
+    return fallback or (None, status)
 
 
-def lower_bound(As, C, x0, solver=SOLVER):
+def lower_bound(As, C, x0, solver=SOLVER, strict=True):
     """The certified best quadratic lower bound on ``J(x₀, σ)`` over all switching σ.
 
     Parameters
@@ -189,34 +204,76 @@ def lower_bound(As, C, x0, solver=SOLVER):
     C : (p, n) array
         Output; ``J = ∫₀^∞ yᵀy dt``.
     x0 : (n,) array
+    strict : bool
+        Raise :class:`SwitchingError` when no P passes the check (default); otherwise return
+        a Bound with ``value`` NaN and the solver's value.
 
     Returns
     -------
     Bound
+
+    When the check fails at every margin, the LMIs usually have no interior: some Filippov
+    combination ``(1 − γ)A₁ + γA₂`` has an equilibrium (or an imaginary-axis mode) with zero
+    output (:func:`zero_output_equilibrium`), which forces ``vᵀLᵢ(P)v = 0`` exactly for
+    every feasible P; no floating-point P can be certified then.
     """
     D, Az, Cz = _scaled(As, C)
     z0 = np.asarray(x0, float) / D
-    Pz, status = _solve(Az, Cz, z0, solver)
-    if Pz is None:
-        raise SwitchingError(f"the lower-bound SDP failed ({status})")
-    solver_value = float(z0 @ Pz @ z0)
-    delta, P = 0.0, Pz
-    slack = min(_lmi_slack(A, P, Cz) for A in Az)
-    if slack < 0:
-        P0, status0 = _solve(Az, Cz, None, solver)
-        if P0 is None or min(_lmi_slack(A, P0, Cz) for A in Az) < 0:
-            raise SwitchingError("no strictly feasible point to back off to "
-                                 f"(Chebyshev centre: {status0}); the bound is not certified")
-        delta = 1e-12
-        while True:
-            P = (1 - delta) * Pz + delta * P0
-            slack = min(_lmi_slack(A, P, Cz) for A in Az)
-            if slack >= 0:
-                break
-            delta = min(1.0, 4 * delta)
-    value = float(z0 @ P @ z0)
-    value -= _gamma(P.size + 2) * float(np.abs(z0) @ np.abs(P) @ np.abs(z0))
-    return Bound(value, solver_value, D, P, delta, slack, status)
+    best, P0, solver_value = None, None, None
+    for margin in MARGINS:          # a larger interior margin when the check fails
+        Pz, status = _solve(Az, Cz, z0, solver, margin)
+        if Pz is None:
+            continue
+        solver_value = float(z0 @ Pz @ z0) if solver_value is None else solver_value
+        delta, P = 0.0, Pz
+        slack = min(_lmi_slack(A, P, Cz) for A in Az)
+        if slack < 0:
+            if P0 is None:
+                P0, status0 = _solve(Az, Cz, None, solver)
+                if P0 is None or min(_lmi_slack(A, P0, Cz) for A in Az) < 0:
+                    P0 = False
+            if P0 is False:
+                continue
+            delta = 1e-12
+            while True:
+                P = (1 - delta) * Pz + delta * P0
+                slack = min(_lmi_slack(A, P, Cz) for A in Az)
+                if slack >= 0:
+                    break
+                delta = min(1.0, 4 * delta)
+        value = float(z0 @ P @ z0)
+        value -= _gamma(P.size + 2) * float(np.abs(z0) @ np.abs(P) @ np.abs(z0))
+        if best is None or value > best.value:
+            best = Bound(value, solver_value, D, P, delta, slack, status)
+        if delta <= 1e-6:           # the back-off cost at most ~1e-6 of the value
+            break
+    if best is None:
+        if strict:
+            raise SwitchingError("the lower-bound SDP gave no certifiable P at any margin "
+                                 f"{MARGINS}")
+        return Bound(float("nan"), float("nan") if solver_value is None else solver_value,
+                     D, None, float("nan"), float("nan"), "not certified")
+    return best
+
+
+def zero_output_equilibrium(A1, A2, C, samples=2001):
+    """The Filippov combination ``A(γ) = (1 − γ)A₁ + γA₂`` (γ in [0, 1]) that is singular,
+    if any (a sign change of ``det A(γ)``, refined by brentq), its null vector v and
+    ``|Cv| / (‖C‖·|v|)``: (γ, v, ratio) or None. A ratio ≈ 0 means the motion can rest at
+    x = v at no cost, so the bound's LMIs have no interior."""
+    from scipy.optimize import brentq
+    A1, A2 = np.asarray(A1, float), np.asarray(A2, float)
+    C = np.atleast_2d(np.asarray(C, float))
+    det = lambda g: np.linalg.det((1 - g) * A1 + g * A2)     # noqa: E731
+    gs = np.linspace(0.0, 1.0, samples)
+    ds = np.array([det(g) for g in gs])
+    k = np.nonzero(np.sign(ds[:-1]) * np.sign(ds[1:]) < 0)[0]
+    if not k.size:
+        return None
+    g = brentq(det, gs[k[0]], gs[k[0] + 1], xtol=1e-15)
+    _, _, Vt = np.linalg.svd((1 - g) * A1 + g * A2)
+    v = Vt[-1]
+    return g, v, float(np.linalg.norm(C @ v) / np.linalg.norm(C))
 
 
 # -- laws ----------------------------------------------------------------------------------
@@ -372,8 +429,15 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, **simulate_k
     from pipeline.control.switching import switching_matrix
     A1, A2 = np.asarray(A1, float), np.asarray(A2, float)
     C, x0 = np.atleast_2d(np.asarray(C, float)), np.asarray(x0, float)
-    b = lower_bound([A1, A2], C, x0)
+    b = lower_bound([A1, A2], C, x0, strict=False)
     row = {"bound": b.value, "bound_solver": b.solver_value, "backoff": b.delta}
+    if not np.isfinite(b.value):
+        z = zero_output_equilibrium(A1, A2, C)
+        row["note"] = ("not certified: the LMIs have no interior (A(γ) singular at γ = "
+                       f"{z[0]:.4g} with |Cv|/‖C‖ = {z[2]:.2g})" if z is not None else
+                       "not certified")
+    else:
+        row["note"] = ""
     singles = {}
     for name, A in (("loop1", A1), ("loop2", A2)):
         try:
@@ -408,6 +472,10 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, **simulate_k
               for k in ALG_I_HORIZONS]
         row["I_J_horizon"], row["I_J_inf"], row["I_tail"] = Js[0], Js[-1], Js[-1] - Js[-2]
         laws["I"] = None
+    stuck = [f"{name}: x ↛ 0 by t = {r.T:g} s (tail bound {r.tail:.3g}: the lower bound "
+             "does not apply)" for name, r in laws.items()
+             if r is not None and r.tail > 1e-6 * max(r.J_T, 1e-300)]
+    row["note"] = "; ".join(filter(None, [row["note"], *stuck]))
     for name in ("II", "min", "LM"):
         r = laws.get(name)
         row[f"{name}_J_horizon"] = r.J_start if r else float("nan")

@@ -35,22 +35,23 @@ COLUMNS = {
     "gap_best": "gap best",
     "backoff": "back-off δ",
     "bound_solver": "SDP value (before certification)",
+    "note": "note",
 }
 
 
 def gap_table(cases, horizon):
-    """``cases``: a list of ``(labels, A1, A2, C, x0)`` or ``(labels, A1, A2, C, x0, M)``
-    with M Algorithm I's matrix where the thesis uses it (labels: a dict of the row's key
-    columns); returns the gap table, one row per case, in order. The Algorithm I columns
-    appear only when some case has M."""
-    args = [(c[1], c[2], c[3], c[4], horizon, True, c[5] if len(c) > 5 else None)
-            for c in cases]
+    """``cases``: a list of ``(labels, A1, A2, C, x0)``, optionally followed by M, Algorithm
+    I's matrix where the thesis uses it (or None), and the case's own horizon (labels: a dict
+    of the row's key columns); returns the gap table, one row per case, in order. The
+    Algorithm I columns appear only when some case has M."""
+    args = [(c[1], c[2], c[3], c[4], c[6] if len(c) > 6 else horizon, True,
+             c[5] if len(c) > 5 else None) for c in cases]
     rows = in_parallel(gap_row, args, what="optimality gaps")
-    with_I = any(len(c) > 5 for c in cases)
+    with_I = any(len(c) > 5 and c[5] is not None for c in cases)
     keys = [k for k in COLUMNS if with_I or k not in ("I_J_horizon", "I_J_inf", "gap_I")]
     out = []
     for (labels, *_), row in zip(cases, rows):
-        out.append({**labels, **{COLUMNS[k]: (row[k] if k == "best" else
+        out.append({**labels, **{COLUMNS[k]: (row[k] if k in ("best", "note") else
                                               float(row.get(k, float("nan"))))
                                  for k in keys}})
     return pd.DataFrame(out)
@@ -72,7 +73,10 @@ def summary_sentence(df, what="experiments"):
             f"[0, ∞) is at most {100 * g2.max():.1f} % above the certified lower bound "
             f"(median {100 * g2.median():.1f} %; within 5 % in {near} of {len(df)}; the worst: "
             f"{_key(worst)}){alg_I}; the best law found (best per row: {law_text}) is within "
-            f"{100 * gb.max():.1f} % (median {100 * gb.median():.1f} %). The bound is a "
+            f"{100 * gb.max():.1f} % (median {100 * gb.median():.1f} %)."
+            + (f" The bound is not certified in {int(g2.isna().sum())} of {len(df)} (see the "
+               "note column)." if g2.isna().any() else "")
+            + " The bound is a "
             "quadratic certificate, so a gap is an upper bound on the distance to the "
             "optimum, not the distance itself.")
 
@@ -97,7 +101,7 @@ def add_optimality_section(art, cases, horizon, what="experiments"):
                     "certified in floating point), each loop alone, Algorithm II, "
                     "min-switching (σ = argmin xᵀPᵢx) and the Lyapunov–Metzler law (Geromel "
                     "& Colaneri; γ by line search), J over the thesis's horizon "
-                    f"(T = {horizon:g} s) and over [0, ∞) (the tail bracketed by each law's "
+                    f"(T = {horizon:g} s unless the row says) and over [0, ∞) (the tail bracketed by each law's "
                     "Lyapunov value), and the gap (J∞ − bound)/bound. Made by "
                     "`pipeline.control.optimality`.")
     art.report.text(summary_sentence(df, what))
