@@ -205,5 +205,29 @@ optimality = add_optimality_section(art, [
     T_END, "switched experiments of chapter 6 (3 scenarios × 4 inputs × Δδ, Δω)")
 
 
+# %% [markdown]
+# ### All three loads at once (light, normal, heavy)
+
+# %%
+from pipeline.replication.optimality import n_loop_table
+
+best_pair = optimality.groupby(["input", "output"])["J∞ best"].min()
+three = n_loop_table([({"input": inp, "output": out}, [designs[(l, inp)].A_cl for l in LOADS],
+                       models["light"].output_row(out), x0)
+                      for inp in INPUTS for out, x0 in EXPERIMENTS.items()], LOADS, T_END,
+                     pairwise=best_pair.to_dict())
+art.report.text(
+    "Switching among all three loads' loops at once: the certified bound over every "
+    "switching among the three, and min-switching σ = argmin xᵀPᵢx among them, simulated "
+    "with σ held over steps of h (the modes exact; the only error is σ's sampling, measured "
+    "as the change between h/2 and h/4). Min-switching over three loops is at most "
+    f"{100 * three['gap min-switching (all loops)'].max():.1f} % above the three-loop bound; "
+    "against the best of any pair's laws and single loops it changes J by "
+    f"{100 * three['min-switching vs best before'].min():+.1f} % to "
+    f"{100 * three['min-switching vs best before'].max():+.1f} %.")
+art.add_table("optimality_three_loops", three,
+              "All three loads' loops: certified bound, each loop, sampled min-switching",
+              "pipeline.control.optimality.min_switching_N")
+
 # %%
 comparison = run.finish()

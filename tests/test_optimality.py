@@ -107,3 +107,23 @@ def test_min_switching_in_a_study_file():
     assert _law({"algorithm": "min"}, "x.toml", "law") == MinSwitching()
     assert _law({"algorithm": "min", "output": "angle"}, "x.toml", "law") == \
         MinSwitching("angle")
+
+
+def test_sampled_min_switching_agrees_with_the_exact_two_loop_run():
+    """The N-loop method on two loops against the exact simulator's min-switching run: the
+    sampling error it reports covers the difference (with a factor 4 for a first-order
+    method's estimate), and three loops never do worse than the best single loop."""
+    for A1, A2, C, x0 in _pairs(6, 5):
+        S, (P1, P2) = opt.min_switching_matrix(A1, A2, C)
+        exact = simulate_switched(A1, A2, S, C, x0, 10.0).J
+        run = opt.min_switching_sampled([A1, A2], C, x0, 10.0, 2.5e-3)
+        _, err, runs = opt.min_switching_N([A1, A2], C, x0, 10.0, 1e-2)
+        assert abs(runs[-1].J - exact) <= 4 * err + 1e-9 * exact
+        assert abs(run.J - runs[-1].J) <= 1e-12 * exact
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        As = [_stable(rng, 3) for _ in range(3)]
+        C, x0 = rng.normal(size=(1, 3)), rng.normal(size=3)
+        J, err, _ = opt.min_switching_N(As, C, x0, 20.0, 1e-2)
+        assert J <= min(opt.single_J_infinite(A, C, x0) for A in As) + 4 * err + 1e-9
+        assert opt.lower_bound(As, C, x0).value <= J + 4 * err

@@ -13,7 +13,8 @@ import pandas as pd
 from pipeline.control.optimality import gap_row
 from pipeline.runtime.parallel import in_parallel
 
-__all__ = ["gap_table", "summary_sentence", "add_optimality_section", "COLUMNS"]
+__all__ = ["gap_table", "summary_sentence", "add_optimality_section", "COLUMNS",
+           "n_loop_table", "add_n_loop_section"]
 
 COLUMNS = {
     "bound": "lower bound (certified)",
@@ -109,3 +110,36 @@ def add_optimality_section(art, cases, horizon, what="experiments"):
                   "Algorithm II, min-switching, Lyapunov–Metzler; gap = (J∞ − bound)/bound",
                   "pipeline.control.optimality.gap_row")
     return df
+
+
+def _n_loop_row(As, C, x0, horizon, h):
+    from pipeline.control.optimality import lower_bound, min_switching_N, single_J_infinite
+    b = lower_bound(As, C, x0, strict=False)
+    J, err, runs = min_switching_N(As, C, x0, horizon, h)
+    return {"bound": b.value, "singles": [single_J_infinite(A, C, x0) for A in As],
+            "J": J, "error": err, "h": runs[-1].h, "switches": runs[-1].n_switches,
+            "tail": runs[-1].tail}
+
+
+def n_loop_table(cases, names, horizon, h=1e-2, pairwise=None):
+    """All N loops at once: the certified bound over every switching among them, each loop,
+    sampled min-switching (:func:`pipeline.control.optimality.min_switching_N`: σ held over
+    steps of h/4, its sampling error the change from h/2), and, if given, the best pairwise
+    J∞ (``pairwise``: labels tuple → J) for comparison. ``cases``: ``(labels, As, C, x0)``."""
+    rows = in_parallel(_n_loop_row, [(As, C, x0, horizon, h) for _, As, C, x0 in cases],
+                       what="N-loop min-switching")
+    out = []
+    for (labels, *_), r in zip(cases, rows):
+        row = {**labels, "lower bound (certified, all loops)": r["bound"],
+               **{f"J∞ {n} alone": j for n, j in zip(names, r["singles"])},
+               "J∞ min-switching (all loops)": r["J"],
+               "sampling error": r["error"], "step h": r["h"],
+               "switches": r["switches"], "tail bound": r["tail"]}
+        best = min(r["singles"])
+        if pairwise is not None:
+            best = min(best, pairwise[tuple(labels.values())])
+            row["J∞ best pairwise law"] = pairwise[tuple(labels.values())]
+        row["min-switching vs best before"] = r["J"] / best - 1
+        row["gap min-switching (all loops)"] = (r["J"] - r["bound"]) / r["bound"]
+        out.append(row)
+    return pd.DataFrame(out)
