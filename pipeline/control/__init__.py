@@ -12,4 +12,6 @@ arrays (or the small result objects defined here).
   Filippov sliding, J by Van Loan), compiled by :mod:`~pipeline.control.simulate_kernel`
 - :mod:`~pipeline.control.stochastic` — exactly sampled noisy runs
 - :mod:`~pipeline.control.metrics` — Mp, Ts, J
+- :mod:`~pipeline.control.optimality` — how far from optimal: the certified lower bound on J
+  over every switching signal (an SDP, cvxpy), min-switching and Lyapunov–Metzler laws
 """
