@@ -137,6 +137,28 @@ def write_claims(reports, claims):
         path.unlink()         # stale: no chapter has claims any more
 
 
+def how_far_from_optimal(report, reports):
+    """Issue 20: each chapter's one-sentence answer (its report's "How far from optimal"
+    paragraph) with a link to its gap table."""
+    lines = []
+    for ch in CHAPTERS:
+        path = reports / ch / "report.md"
+        md = path.read_text(encoding="utf-8") if path.exists() else ""
+        found = next((line for line in md.splitlines()
+                      if line.startswith("**How far from optimal.**")), "")
+        if found:
+            lines.append(f"- [{chapter_title(reports, ch)}]({ch}/report.html) — "
+                         f"{found.removeprefix('**How far from optimal.** ')} Table: "
+                         f"[{ch}/tables/optimality.csv]({ch}/tables/optimality.csv).")
+    if lines:
+        report.section("How far from optimal")
+        report.text("The certified lower bound on J over [0, ∞) for every switching signal "
+                    "between a pair's two loops (an SDP whose solution is certified in "
+                    "floating point), against Algorithm II, Algorithm I where the thesis "
+                    "uses it, each loop alone, min-switching and the Lyapunov–Metzler law "
+                    "(`pipeline.control.optimality`):\n\n" + "\n".join(lines))
+
+
 def build(reports):
     """Write ``index.html``, ``README.md`` and ``claims.csv`` into ``reports``."""
     reports = Path(reports)
@@ -150,6 +172,7 @@ def build(reports):
     main_findings(report, reports, comparisons, claims, studies)
     conclusions(report, claims)
     beyond_the_thesis(report, reports)
+    how_far_from_optimal(report, reports)
 
     report.section("Scoreboard")
     report.table(summary.chapter_table(comparisons), "Printed numbers per verdict, per "
