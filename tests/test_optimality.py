@@ -127,3 +127,11 @@ def test_sampled_min_switching_agrees_with_the_exact_two_loop_run():
         J, err, _ = opt.min_switching_N(As, C, x0, 20.0, 1e-2)
         assert J <= min(opt.single_J_infinite(A, C, x0) for A in As) + 4 * err + 1e-9
         assert opt.lower_bound(As, C, x0).value <= J + 4 * err
+
+
+def test_timed_schedules_sit_between_the_bound_and_the_best_loop():
+    for A1, A2, C, x0 in _pairs(8, 10):
+        t = opt.best_timed_switching([A1, A2], C, x0, max_switches=2)
+        assert abs(opt.timed_cost([A1, A2], C, x0, t.modes, t.durations) - t.J) <= 1e-9 * t.J
+        assert opt.lower_bound([A1, A2], C, x0).value <= t.J * (1 + 1e-9)
+        assert t.J <= min(opt.single_J_infinite(A, C, x0) for A in (A1, A2)) * (1 + 1e-12)

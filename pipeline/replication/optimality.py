@@ -29,6 +29,8 @@ COLUMNS = {
     "LM_gamma": "Lyapunov–Metzler γ",
     "LM_guaranteed": "Lyapunov–Metzler guaranteed J∞",
     "LM_J_inf": "J∞ Lyapunov–Metzler",
+    "timed_J_inf": "J∞ best timed schedule (≤ 3 switches, open loop)",
+    "timed_schedule": "timed schedule",
     "best": "best law",
     "best_J_inf": "J∞ best",
     "gap_II": "gap Algorithm II",
@@ -38,6 +40,9 @@ COLUMNS = {
     "bound_solver": "SDP value (before certification)",
     "note": "note",
 }
+
+
+TEXT = ("best", "note", "timed_schedule")
 
 
 def gap_table(cases, horizon):
@@ -52,7 +57,7 @@ def gap_table(cases, horizon):
     keys = [k for k in COLUMNS if with_I or k not in ("I_J_horizon", "I_J_inf", "gap_I")]
     out = []
     for (labels, *_), row in zip(cases, rows):
-        out.append({**labels, **{COLUMNS[k]: (row[k] if k in ("best", "note") else
+        out.append({**labels, **{COLUMNS[k]: (row[k] if k in TEXT else
                                               float(row.get(k, float("nan"))))
                                  for k in keys}})
     return pd.DataFrame(out)
@@ -65,6 +70,7 @@ def summary_sentence(df, what="experiments"):
     worst = df.loc[g2.idxmax()]
     near = int((g2 <= 0.05).sum())
     laws = df[COLUMNS["best"]].value_counts()
+    above = df[COLUMNS["II_J_inf"]] / df[COLUMNS["best_J_inf"]] - 1
     law_text = ", ".join(f"{_law_name(k)} {v}" for k, v in laws.items())
     g1 = df.get(COLUMNS["gap_I"])
     alg_I = ("" if g1 is None or not g1.notna().any() else
@@ -73,8 +79,11 @@ def summary_sentence(df, what="experiments"):
     return (f"**How far from optimal.** Over the {len(df)} {what}, Algorithm II's J over "
             f"[0, ∞) is at most {100 * g2.max():.1f} % above the certified lower bound "
             f"(median {100 * g2.median():.1f} %; within 5 % in {near} of {len(df)}; the worst: "
-            f"{_key(worst)}){alg_I}; the best law found (best per row: {law_text}) is within "
+            f"{_key(worst)}){alg_I}; the best switching found (best per row: {law_text}) is within "
             f"{100 * gb.max():.1f} % (median {100 * gb.median():.1f} %)."
+            + f" So J* lies between the bound and the best found, and Algorithm II is at most "
+            f"{100 * above.max():.1f} % above the best switching found (median "
+            f"{100 * above.median():.1f} %)."
             + (f" The bound is not certified in {int(g2.isna().sum())} of {len(df)} (see the "
                "note column)." if g2.isna().any() else "")
             + " The bound is a "
@@ -84,7 +93,8 @@ def summary_sentence(df, what="experiments"):
 
 def _law_name(key):
     return {"II": "Algorithm II", "I": "Algorithm I", "min": "min-switching", "LM": "Lyapunov–Metzler",
-            "loop1": "A1 alone", "loop2": "A2 alone"}.get(key, key)
+            "loop1": "A1 alone", "loop2": "A2 alone",
+            "timed": "a timed open-loop schedule"}.get(key, key)
 
 
 def _key(row):
