@@ -45,12 +45,14 @@ _WHERE = {"Model": "pipeline.control.model",
           **dict.fromkeys(("Design", "Response", "design_loop", "grid", "measure", "run_study",
                            "single_response", "switched_responses"), "pipeline.study.run"),
           **dict.fromkeys(("AlgorithmI", "AlgorithmII", "Disturbance", "Experiment", "Gain",
-                           "Loop", "Lqr", "Multistage", "Pair", "Place", "RunKey", "Study"),
+                           "Loop", "Lqr", "MinSwitching", "Multistage", "Pair", "Place", "RunKey",
+                           "Study"),
                           "pipeline.study.spec"),
           "validate_study": "pipeline.study.check"}
 
 __all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
-           "AlgorithmII", "Disturbance", "Experiment", "Study", "Design", "Response",
+           "AlgorithmII", "MinSwitching", "Disturbance", "Experiment", "Study", "Design",
+           "Response",
            "RunKey", "StudyResult", "design_loop", "grid", "measure", "single_response",
            "switched_responses", "switching_events", "run_study", "load_study", "parse_study",
            "validate_study"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.study.spec import SAMPLE_STEP, AlgorithmII, Experiment
+from pipeline.study.spec import SAMPLE_STEP, AlgorithmII, Experiment, MinSwitching
 
 __all__ = ["validate_study"]
 
@@ -46,7 +46,7 @@ def validate_study(study):
                 _disturbance_column(study, exp, point)
     for pair in study.pairs:
         law = pair.law or study.law
-        if isinstance(law, AlgorithmII) and law.output is not None:
+        if isinstance(law, (AlgorithmII, MinSwitching)) and law.output is not None:
             point = study.points[by_name[pair.master].point]
             key = f"{_pair_key(study, pair)}.law" if pair.law else "law"
             try:

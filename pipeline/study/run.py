@@ -19,8 +19,8 @@ from pipeline.runtime.parallel import in_parallel
 from pipeline.study.result import StudyResult
 from pipeline.study.check import (_disturbance_column, _exp_key, _law_output, _output_row,
                                   _pair_key, _state_vector, validate_study)
-from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqr, Multistage, Place,
-                                 RunKey)
+from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqr, MinSwitching,
+                                 Multistage, Place, RunKey)
 
 __all__ = ["Design", "Response", "design_loop", "grid", "measure", "single_response",
            "switched_responses", "run_study"]
@@ -296,6 +296,10 @@ def _law_matrix(study, pair, law, d1, d2, C_exp):
             return switching_matrix(d1.A_cl, d2.A_cl, C)[0]
         if isinstance(law, AlgorithmI):
             return santarelli_matrix(*santarelli_vectors(d2.A_cl, partner=law.partner))
+        if isinstance(law, MinSwitching):
+            from pipeline.control.optimality import min_switching_matrix
+            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            return min_switching_matrix(d1.A_cl, d2.A_cl, C)[0]
     except SwitchingError as exc:
         raise SwitchingError(f"{where} ({pair.label}, {law.describe()}): {exc}") from None
     raise DataError(study.source, f"{_pair_key(study, pair)}.law", f"unknown law {law!r}")

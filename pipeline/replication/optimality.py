@@ -1,0 +1,155 @@
+"""The chapters' "how far from optimal" section (issue 20): the gap table of a chapter's
+switched experiments and its one-sentence summary.
+
+Each row is :func:`pipeline.control.optimality.gap_row` of one (pair of loops, x₀, output):
+the certified lower bound on J over [0, ∞) for *every* switching signal between the two loops,
+each loop alone, Algorithm II, min-switching and the Lyapunov–Metzler law (J over the thesis's
+horizon and over [0, ∞)), the best of them, and the certified gaps (J − bound)/bound.
+"""
+from __future__ import annotations
+
+import pandas as pd
+
+from pipeline.control.optimality import gap_row
+from pipeline.runtime.parallel import in_parallel
+
+__all__ = ["gap_table", "summary_sentence", "add_optimality_section", "COLUMNS",
+           "n_loop_table", "add_n_loop_section"]
+
+COLUMNS = {
+    "bound": "lower bound (certified)",
+    "loop1_J_inf": "J∞ A1 alone",
+    "loop2_J_inf": "J∞ A2 alone",
+    "II_J_horizon": "J_T Algorithm II",
+    "II_J_inf": "J∞ Algorithm II",
+    "min_J_horizon": "J_T min-switching",
+    "min_J_inf": "J∞ min-switching",
+    "I_J_horizon": "J_T Algorithm I",
+    "I_J_inf": "J(8T) Algorithm I",
+    "LM_gamma": "Lyapunov–Metzler γ",
+    "LM_guaranteed": "Lyapunov–Metzler guaranteed J∞",
+    "LM_J_inf": "J∞ Lyapunov–Metzler",
+    "timed_J_inf": "J∞ best timed schedule (≤ 3 switches, open loop)",
+    "timed_schedule": "timed schedule",
+    "best": "best law",
+    "best_J_inf": "J∞ best",
+    "gap_II": "gap Algorithm II",
+    "gap_I": "gap Algorithm I",
+    "gap_best": "gap best",
+    "backoff": "back-off δ",
+    "bound_solver": "SDP value (before certification)",
+    "note": "note",
+}
+
+
+TEXT = ("best", "note", "timed_schedule")
+
+
+def gap_table(cases, horizon):
+    """``cases``: a list of ``(labels, A1, A2, C, x0)``, optionally followed by M, Algorithm
+    I's matrix where the thesis uses it (or None), and the case's own horizon (labels: a dict
+    of the row's key columns); returns the gap table, one row per case, in order. The
+    Algorithm I columns appear only when some case has M."""
+    args = [(c[1], c[2], c[3], c[4], c[6] if len(c) > 6 else horizon, True,
+             c[5] if len(c) > 5 else None) for c in cases]
+    rows = in_parallel(gap_row, args, what="optimality gaps")
+    with_I = any(len(c) > 5 and c[5] is not None for c in cases)
+    keys = [k for k in COLUMNS if with_I or k not in ("I_J_horizon", "I_J_inf", "gap_I")]
+    out = []
+    for (labels, *_), row in zip(cases, rows):
+        out.append({**labels, **{COLUMNS[k]: (row[k] if k in TEXT else
+                                              float(row.get(k, float("nan"))))
+                                 for k in keys}})
+    return pd.DataFrame(out)
+
+
+def summary_sentence(df, what="experiments"):
+    """"Algorithm II leaves at most X % of J above the certified optimum; law Y gets within
+    Z %" — one sentence over the table."""
+    g2, gb = df[COLUMNS["gap_II"]], df[COLUMNS["gap_best"]]
+    worst = df.loc[g2.idxmax()]
+    near = int((g2 <= 0.05).sum())
+    laws = df[COLUMNS["best"]].value_counts()
+    above = df[COLUMNS["II_J_inf"]] / df[COLUMNS["best_J_inf"]] - 1
+    law_text = ", ".join(f"{_law_name(k)} {v}" for k, v in laws.items())
+    g1 = df.get(COLUMNS["gap_I"])
+    alg_I = ("" if g1 is None or not g1.notna().any() else
+             f" (Algorithm I, where the thesis uses it: at most {100 * g1.max():.1f} %, J over "
+             "8T)")
+    return (f"**How far from optimal.** Over the {len(df)} {what}, Algorithm II's J over "
+            f"[0, ∞) is at most {100 * g2.max():.1f} % above the certified lower bound "
+            f"(median {100 * g2.median():.1f} %; within 5 % in {near} of {len(df)}; the worst: "
+            f"{_key(worst)}){alg_I}; the best switching found (best per row: {law_text}) is within "
+            f"{100 * gb.max():.1f} % (median {100 * gb.median():.1f} %)."
+            + f" So J* lies between the bound and the best found, and Algorithm II is at most "
+            f"{100 * above.max():.1f} % above the best switching found (median "
+            f"{100 * above.median():.1f} %)."
+            + (f" The bound is not certified in {int(g2.isna().sum())} of {len(df)} (see the "
+               "note column)." if g2.isna().any() else "")
+            + " The bound is a "
+            "quadratic certificate, so a gap is an upper bound on the distance to the "
+            "optimum, not the distance itself.")
+
+
+def _law_name(key):
+    return {"II": "Algorithm II", "I": "Algorithm I", "min": "min-switching", "LM": "Lyapunov–Metzler",
+            "loop1": "A1 alone", "loop2": "A2 alone",
+            "timed": "a timed open-loop schedule"}.get(key, key)
+
+
+def _key(row):
+    keys = [c for c in row.index if c not in COLUMNS.values()]
+    return ", ".join(f"{c} {row[c]}" for c in keys)
+
+
+def add_optimality_section(art, cases, horizon, what="experiments"):
+    """Compute the gap table, add it as ``tables/optimality.csv`` and the summary to the
+    report; returns the table."""
+    df = gap_table(cases, horizon)
+    art.report.text("For each switched experiment: a certified lower bound on J over [0, ∞) "
+                    "for every switching signal between the same two loops (the best x₀ᵀPx₀ "
+                    "with AᵢᵀP + PAᵢ + CᵀC ⪰ 0 for both loops, an SDP solved by Clarabel and "
+                    "certified in floating point), each loop alone, Algorithm II, "
+                    "min-switching (σ = argmin xᵀPᵢx) and the Lyapunov–Metzler law (Geromel "
+                    "& Colaneri; γ by line search), J over the thesis's horizon "
+                    f"(T = {horizon:g} s unless the row says) and over [0, ∞) (the tail bracketed by each law's "
+                    "Lyapunov value), and the gap (J∞ − bound)/bound. Made by "
+                    "`pipeline.control.optimality`.")
+    art.report.text(summary_sentence(df, what))
+    art.add_table("optimality", df, "How far from optimal: certified lower bound, each loop, "
+                  "Algorithm II, min-switching, Lyapunov–Metzler; gap = (J∞ − bound)/bound",
+                  "pipeline.control.optimality.gap_row")
+    return df
+
+
+def _n_loop_row(As, C, x0, horizon, h):
+    from pipeline.control.optimality import lower_bound, min_switching_N, single_J_infinite
+    b = lower_bound(As, C, x0, strict=False)
+    J, err, runs = min_switching_N(As, C, x0, horizon, h)
+    return {"bound": b.value, "singles": [single_J_infinite(A, C, x0) for A in As],
+            "J": J, "error": err, "h": runs[-1].h, "switches": runs[-1].n_switches,
+            "tail": runs[-1].tail}
+
+
+def n_loop_table(cases, names, horizon, h=1e-2, pairwise=None):
+    """All N loops at once: the certified bound over every switching among them, each loop,
+    sampled min-switching (:func:`pipeline.control.optimality.min_switching_N`: σ held over
+    steps of h/4, its sampling error the change from h/2), and, if given, the best pairwise
+    J∞ (``pairwise``: labels tuple → J) for comparison. ``cases``: ``(labels, As, C, x0)``."""
+    rows = in_parallel(_n_loop_row, [(As, C, x0, horizon, h) for _, As, C, x0 in cases],
+                       what="N-loop min-switching")
+    out = []
+    for (labels, *_), r in zip(cases, rows):
+        row = {**labels, "lower bound (certified, all loops)": r["bound"],
+               **{f"J∞ {n} alone": j for n, j in zip(names, r["singles"])},
+               "J∞ min-switching (all loops)": r["J"],
+               "sampling error": r["error"], "step h": r["h"],
+               "switches": r["switches"], "tail bound": r["tail"]}
+        best = min(r["singles"])
+        if pairwise is not None:
+            best = min(best, pairwise[tuple(labels.values())])
+            row["J∞ best pairwise law"] = pairwise[tuple(labels.values())]
+        row["min-switching vs best before"] = r["J"] / best - 1
+        row["gap min-switching (all loops)"] = (r["J"] - r["bound"]) / r["bound"]
+        out.append(row)
+    return pd.DataFrame(out)
