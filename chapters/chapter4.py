@@ -674,7 +674,7 @@ art.add_table("hard_cases_by_item", by_item.reset_index(),
               "pipeline.replication.compare.Ledger.table")
 
 # %% [markdown]
-# ## How far from optimal — certified lower bound and better laws (issue 20)
+# ## How far from optimal — certified lower bound and better laws
 
 # %%
 from pipeline.replication.optimality import add_optimality_section

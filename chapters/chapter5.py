@@ -495,7 +495,7 @@ run.add_switching_events(switched)
 ESS_DEFINITION = f" Ess: RMS of Δω over the last {ESS_WINDOW:g} s of a noisy run."
 
 # %% [markdown]
-# ## How far from optimal — certified lower bound and better laws (issue 20)
+# ## How far from optimal — certified lower bound and better laws
 
 # %%
 from pipeline.replication.optimality import add_optimality_section

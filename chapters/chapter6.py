@@ -193,7 +193,7 @@ art.add_table("mp_ts_j_6_8-6_13", pd.DataFrame(perf),
 run.add_switching_events(switched)
 
 # %% [markdown]
-# ## How far from optimal — certified lower bound and better laws (issue 20)
+# ## How far from optimal — certified lower bound and better laws
 
 # %%
 from pipeline.replication.optimality import add_optimality_section

@@ -358,7 +358,7 @@ art.add_table("mp_ts_j_7_5-7_13", pd.DataFrame(perf),
 run.add_switching_events(switched)
 
 # %% [markdown]
-# ## How far from optimal — certified lower bound and better laws (issue 20)
+# ## How far from optimal — certified lower bound and better laws
 
 # %%
 from pipeline.replication.optimality import add_optimality_section

@@ -320,17 +320,20 @@ def lyapunov_metzler(A1, A2, C, x0, gammas=None, solver=SOLVER):
     except SwitchingError:
         pass
     scale = max(np.linalg.norm(A1, 2), np.linalg.norm(A2, 2))
+    # built once with γ a parameter: cvxpy compiles each problem once (DPP), not per γ
+    gamma = cp.Parameter(nonneg=True)
+    P1 = cp.Variable((n, n), symmetric=True)
+    P2 = cp.Variable((n, n), symmetric=True)
+    eye = np.eye(n)
+    cons = [P1 >> MARGIN * eye, P2 >> MARGIN * eye,
+            (A1.T @ P1 + P1 @ A1 + gamma * (P2 - P1) + CtC) / scale << -MARGIN * eye,
+            (A2.T @ P2 + P2 @ A2 + gamma * (P1 - P2) + CtC) / scale << -MARGIN * eye]
+    problems = [cp.Problem(cp.Minimize(x0 @ target @ x0), cons) for target in (P1, P2)]
     for g in gammas:
         if g == 0:
             continue
-        P1 = cp.Variable((n, n), symmetric=True)
-        P2 = cp.Variable((n, n), symmetric=True)
-        eye = np.eye(n)
-        cons = [P1 >> MARGIN * eye, P2 >> MARGIN * eye,
-                (A1.T @ P1 + P1 @ A1 + g * (P2 - P1) + CtC) / scale << -MARGIN * eye,
-                (A2.T @ P2 + P2 @ A2 + g * (P1 - P2) + CtC) / scale << -MARGIN * eye]
-        for target in (P1, P2):
-            prob = cp.Problem(cp.Minimize(x0 @ target @ x0), cons)
+        gamma.value = float(g)
+        for prob in problems:
             try:
                 with warnings.catch_warnings():      # "may be inaccurate": checked below
                     warnings.simplefilter("ignore", UserWarning)
