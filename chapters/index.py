@@ -31,7 +31,6 @@ from pipeline.replication.scoreboard import scoreboard_sentence
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = ["chapter4", "chapter5", "chapter6", "chapter7"]
-MAX_CLAIMS = 3            # per chapter on the index (all of them: the chapter report)
 # The index shows the claims that fail first: they are what a reader needs to know.
 VERDICT_ORDER = {"does not hold": 0, "holds partly": 1, "holds": 2, "not testable": 3}
 # Which printed numbers belong to which study (id patterns of comparison.csv).
@@ -51,14 +50,8 @@ STUDIES = [
     ("chapter7", "§7.3 switching matrices", r"S_d[dw]/"),
     ("chapter7", "Tables 7.1–7.13: Mp, Ts, J", r"T7\."),
 ]
-# Reports beyond the thesis: (glob under reports/, what it is, how to make it).
-BEYOND = [
-    ("physics/report.html", "the models from machine data, ANDES agreement, the designs "
-                            "through a fault on the nonlinear plant", "make physics"),
-    ("studies/*/report.html", "a study on a system that is not the thesis's",
-     "python -m pipeline study FILE"),
-    ("sweeps/*/report.html", "where switching helps over load and line", "make sweep"),
-]
+# Reports beyond the thesis that were built (each described by its own title).
+BEYOND = ("physics/report.html", "studies/*/report.html", "sweeps/*/report.html")
 
 
 def chapter_title(reports, chapter):
@@ -110,26 +103,26 @@ def main_findings(report, reports, comparisons, claims, studies):
             continue
         c = claims[ch]
         tally = c["verdict"].value_counts()
+        order = c["verdict"].map(VERDICT_ORDER).fillna(len(VERDICT_ORDER))
+        shown = c.iloc[order.argsort(kind="stable")]
+        shown = shown[shown["verdict"].isin(["does not hold", "holds partly"])]
         report.text(numbers + "\n\nThe thesis's claims: **" + ", ".join(
             f"{v} {tally[v]}" for v in VERDICT_ORDER if v in tally) + f"** of {len(c)} "
-            f"(below, the {min(MAX_CLAIMS, len(c))} that fail most; all: "
-            f"[findings]({ch}/report.html#findings), [claims.csv]({ch}/claims.csv)).")
-        order = c["verdict"].map(VERDICT_ORDER).fillna(len(VERDICT_ORDER))
-        shown = c.iloc[order.argsort(kind="stable")].head(MAX_CLAIMS)
-        report.claims(shown, link_prefix=f"{ch}/", brief=True)
+            + (f"(below, every one that fails or holds partly, with why; " if len(shown)
+               else "(") + f"all: [findings]({ch}/report.html#findings), "
+            f"[claims.csv]({ch}/claims.csv)).")
+        if len(shown):
+            report.claims(shown, link_prefix=f"{ch}/", brief=True)
 
 
 def beyond_the_thesis(report, reports):
     report.section("Beyond the thesis")
     lines = []
-    for pattern, what, how in BEYOND:
-        found = sorted(p for p in reports.glob(pattern) if ".cache" not in p.parts)
-        if found:
-            lines += [f"- [{p.relative_to(reports).as_posix()}]"
-                      f"({p.relative_to(reports).as_posix()}) — {what}" for p in found]
-        else:
-            lines.append(f"- `{pattern}` — {what}: not built here (`{how}`)")
-    report.text("\n".join(lines))
+    for pattern in BEYOND:
+        for p in sorted(p for p in reports.glob(pattern) if ".cache" not in p.parts):
+            rel = p.relative_to(reports).as_posix()
+            lines.append(f"- [{rel}]({rel}) — {chapter_title(reports, Path(rel).parent)}")
+    report.text("\n".join(lines) or "No report beyond the thesis was built here.")
 
 
 def write_claims(reports, claims):
@@ -150,6 +143,8 @@ def build(reports):
     studies = summary.study_table(comparisons, STUDIES)
     report = ThesisReport("Replication of 'Optimal Switching Strategy for Power System with "
                           "FACTS Based Controllers'", toc_levels=(2,))
+    report.section("Bottom line")
+    report.text(" ".join(summary.bottom_line(comparisons, claims, studies)))
     report.text("Every number the thesis prints, compared with what we compute from its own "
                 "models, and its claims tested on our tables (made by `chapters/index.py`).")
     total = summary.class_table(comparisons).iloc[-1]
@@ -170,6 +165,9 @@ def build(reports):
                  "in-sample fit (`pipeline.replication.compare.shares`)", verdict_column="")
     report.table(summary.chapter_table(comparisons), "Printed numbers per verdict, per "
                  "chapter", verdict_column="")
+    if claims:
+        report.table(summary.claim_table(claims), "The thesis's claims per verdict, per "
+                     "chapter (conclusions: §8.1 and the abstract)", verdict_column="")
     report.table(studies, "Per study, with the verdict in ReScience's terms — full: every "
                  "compared number reproduced or explained as an erratum; partial: some; "
                  "failed: none; not assessable: no printed number survives (ours only)",
@@ -201,8 +199,8 @@ def build(reports):
 
     # Both files at once: the HTML embeds nothing, the Markdown links the same files.
     write_atomically(reports / "README.md", report.markdown(reports))
-    write_atomically(reports / "index.html", report.html(reports))
     write_claims(reports, claims)
+    write_atomically(reports / "index.html", report.html(reports, page_name="index.html"))
     verdicts = studies["replication"].value_counts()
     print("index: " + ", ".join(f"{n} {v}" for v, n in verdicts.items()) + " studies; "
           f"{sum(len(c) for c in claims.values())} claims; {reports / 'index.html'}")

@@ -10,7 +10,7 @@ from markupsafe import Markup
 
 from pipeline.present.document import Block
 from pipeline.present.markdown import render_inline
-from pipeline.present.text import blank, css_class, fmt, shorten
+from pipeline.present.text import blank, css_class, fmt
 from pipeline.replication.grids import TEMPLATES
 
 __all__ = ["ClaimsBlock", "claims_html", "claims_markdown", "evidence_markdown"]
@@ -58,14 +58,6 @@ def _cells(rec, prefix="", base=None):
         evidence_markdown(rec.get("evidence"), prefix, base)
 
 
-def _test_html(test):
-    """A claim's test: its name in ``pipeline.replication.claims.TESTS`` (the test modules of
-    that package) shown as code under the package's name; other text as Markdown."""
-    if re.fullmatch(r"[A-Za-z_]\w*", test):
-        return Markup("<code>pipeline.replication.claims.{}</code>").format(test)
-    return Markup(render_inline(test))
-
-
 def _short_location(location):
     """``Ch. 4, §4.2 (heading lost …), discussion of …; repeated …`` → ``Ch. 4, §4.2``."""
     plain = re.sub(r"\s*\([^()]*\)", "", location).split(";")[0]
@@ -73,15 +65,14 @@ def _short_location(location):
 
 
 def _row_view(rec, prefix, base, brief):
-    """What the claims template shows of one claim; ``brief`` (an overview): no test, the
-    section instead of page and line, what we found cut short (all of it on hover)."""
+    """What the claims template shows of one claim; ``brief`` (an overview): the section
+    instead of page and line. What we found and the why are shown whole (no cell is cut,
+    nothing is only on hover); the test's name is not shown (it is in claims.csv)."""
     claim, where, test, ours, verdict, evidence = _cells(rec, prefix, base)
-    shown_where, shown_ours = (_short_location(where), shorten(ours, 150)) if brief else \
-        (where, ours)
+    shown_where = _short_location(where) if brief else where
     return {"class": css_class(verdict), "claim": Markup(render_inline(claim)),
-            "where": Markup(render_inline(shown_where)), "full_where": where,
-            "test": _test_html(test) if test and not brief else "",
-            "ours": Markup(render_inline(shown_ours)), "full_ours": ours, "verdict": verdict,
+            "where": Markup(render_inline(shown_where)),
+            "ours": Markup(render_inline(ours)), "verdict": verdict,
             "why": "" if blank(rec.get("why")) else str(rec["why"]),
             "evidence": Markup(render_inline(evidence))}
 
@@ -97,7 +88,7 @@ def claims_html(claims, prefix="", base=None, brief=False):
     prefix, base
         As in :func:`evidence_markdown`.
     brief : bool
-        An overview: the tests left out, locations and findings shortened.
+        An overview: locations shortened to the section.
     """
     rows = [_row_view(rec, prefix, base, brief) for rec in claims.to_dict("records")]
     return TEMPLATES.get_template("claims.html.j2").render(rows=rows)

@@ -78,9 +78,9 @@ def scoreboard_sentence(cmp, brief=False):
     share = f" ({100 * n['reproduced'] / compared:.0f} %)" if compared else ""
     lost = (f"{n['not-printed']} lost in the text"
             + (f", {n['not-reproducible']} not computable" if n["not-reproducible"] else ""))
-    if brief:
+    if brief:              # every number of it is in the scoreboard tables of the index
         text = (f"**{len(cmp)} printed numbers, {compared} compared: {n['reproduced']} "
-                f"reproduced{share}")
+                f"reproduced")
         if compared:
             text += f"; {share_text(cmp)} reproduced or explained"
         return text + f".** {lost}."

@@ -165,3 +165,72 @@ def model_readings(model_files):
             for r in m.readings:
                 rows.append({"file": Path(path).name, "model": name, "reading": r})
     return pd.DataFrame(rows)
+
+
+def claim_table(claims):
+    """Claims per chapter and verdict (:data:`CLAIM_VERDICTS`), with a total row."""
+    rows = [{"chapter": ch, **claim_counts(df), "tested": len(df)} for ch, df in claims.items()]
+    total = {"chapter": "total", **{k: sum(r[k] for r in rows)
+                                    for k in (*CLAIM_VERDICTS, "tested")}}
+    return pd.DataFrame(rows + [total])
+
+
+def _first_clause(text, n=120):
+    """A claim's text up to its first colon-free clause end (for a sentence)."""
+    text = re.sub(r"\s*\([^()]*\)", "", str(text)).strip().rstrip(".")
+    return text if len(text) <= n else text[:text.rfind(" ", 0, n)] + " …"
+
+
+def bottom_line(comparisons, claims, studies):
+    """Five sentences, every number computed from the tables: how much of the print is
+    reproduced or explained, which studies replicate fully, how the claims fare, the
+    conclusion that fails worst and why, and where the print itself is at fault.
+
+    Parameters
+    ----------
+    comparisons : dict of DataFrame
+        ``{chapter: comparison.csv}``.
+    claims : dict of DataFrame
+        ``{chapter or "conclusions": claims.csv}`` (with a ``why`` column).
+    studies : DataFrame
+        :func:`study_table`.
+
+    Returns
+    -------
+    list of str
+        Markdown sentences.
+    """
+    t = class_table(comparisons).iloc[-1]
+    out = [f"Of the {t['compared']} printed numbers we could recompute from the thesis's own "
+           f"models, {t['strict']} ({t['strict_share']}) are reproduced or explained on strict "
+           f"terms and {t['lenient']} ({t['lenient_share']}) on lenient ones; "
+           f"{t['unexplained']} stay unexplained."]
+    v = studies["replication"].value_counts()
+    full = studies.loc[studies["replication"] == "full", "study"].tolist()
+    out.append(f"{len(full)} of {len(studies)} studies replicate fully"
+               + (f" ({'; '.join(full)})" if full else "")
+               + ", " + ", ".join(f"{int(v[k])} {k}" for k in
+                                  ("partial", "failed", "not assessable") if k in v) + ".")
+    chapters = {k: c for k, c in claims.items() if k != "conclusions"}
+    if chapters:
+        n = claim_counts(pd.concat(chapters.values(), ignore_index=True))
+        out.append(f"Of the {sum(n.values())} claims the chapters make, tested on our tables, "
+                   f"{n['holds']} hold, {n['holds partly']} hold partly, {n['does not hold']} "
+                   f"do not hold and {n['not testable']} cannot be tested.")
+    pool = claims.get("conclusions")
+    if pool is None and chapters:
+        pool = pd.concat(chapters.values(), ignore_index=True)
+    if pool is not None and len(pool):
+        rank = pool["verdict"].map({"does not hold": 0, "holds partly": 1}).fillna(9)
+        worst = pool.iloc[rank.argsort(kind="stable")].iloc[0]
+        if rank.min() < 9:
+            why = "" if pd.isna(worst.get("why")) else str(worst["why"]).strip()
+            where = "the thesis's conclusions" if "conclusions" in claims else "the chapters"
+            out.append(f"Worst among {where}: “{_first_clause(worst['claim'])}” "
+                       f"({worst['id']}) **{worst['verdict']}** — {why.rstrip('.')}.")
+    out.append(f"Where the print is at fault rather than the method: {t['erratum']} confirmed "
+               f"errata, {t['cause shown']} misprints whose cause a computation shows, "
+               f"{t['reading']} numbers reproduced under a declared reading of garbled "
+               f"entries and {t['inconsistent']} prints proven self-contradictory (Errata, "
+               "below).")
+    return out
