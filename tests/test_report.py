@@ -358,10 +358,14 @@ def test_claims_render_with_verdicts_and_evidence_links(tmp_path):
     report.claims(CLAIMS)
     page = report.html(tmp_path)
     assert '<tr class="holds-partly">' in page and '<tr class="does-not-hold">' in page
-    assert '<a href="tables/gains.csv">tables/gains.csv</a>' in page
+    # the CSV opens as an HTML table page written beside it, not as a download
+    assert '<a href="tables/gains.csv.html">tables/gains.csv</a>' in page
+    viewer = (tmp_path / "tables/gains.csv.html").read_text()
+    assert '<table class="viewer">' in viewer and 'href="gains.csv" download' in viewer
+    assert (tmp_path / "tables/gains.csv").read_text() == "a\n1\n"       # untouched
     assert 'href="tables/absent.csv"' not in page and "<em>missing</em>" in page
     assert "a &lt; b &amp; c" in page and "<em>J</em>" in page
-    assert "Test: J(switch) &lt; J" in page and '(Ch. 6, §6.4)</span>' in page
+    assert "Test:" not in page and '(Ch. 6, §6.4)</span>' in page
     md = report.markdown(tmp_path)
     assert "| Switching lowers *J* (Ch. 6, §6.4) | 6 of 8 | **holds partly** | " \
         "[tables/gains.csv](tables/gains.csv) |" in md
@@ -376,8 +380,8 @@ def test_brief_claims_leave_the_tests_out_and_links_take_the_prefix(tmp_path):
                   link_prefix="chapter6/", brief=True)
     page = page_of(report, tmp_path)
     assert "Test:" not in page and "(Ch. 6, §6.4)</span>" in page
-    assert 'title="Ch. 6, §6.4 (p. 90), the discussion; again"' in page
-    assert '<a href="chapter6/tables/gains.csv">' in page
+    assert "title=" not in page.split("<table", 1)[1]          # nothing only on hover
+    assert '<a href="chapter6/tables/gains.csv.html">' in page
     assert evidence_markdown("see tables/a.csv and ../b.html#x, not 3.5") == \
         "see [tables/a.csv](tables/a.csv) and [../b.html#x](../b.html#x), not 3.5"
 
@@ -466,3 +470,70 @@ def test_write_claims_concatenates(tmp_path):
     assert len(pd.read_csv(tmp_path / "claims.csv")) == 3
     index["write_claims"](tmp_path, {})
     assert not (tmp_path / "claims.csv").exists()
+
+
+# Every number on the index comes from a table: the cells (and row and value counts) of the
+# tables it reads (claims.csv, comparison.csv) and of the tables it shows, or the set-up line
+# a chapter wrote; references to the thesis's sections, figures and tables are not results.
+_NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?")
+
+
+def _table_numbers(reports):
+    """Every number the index may show: the cells of the tables it reads and of its own
+    tables, their row counts and the counts of each value of each column."""
+    page = (reports / "index.html").read_text(encoding="utf-8")
+    known = set()
+    frames = [pd.read_csv(p, dtype=str, keep_default_na=False)
+              for p in [*reports.glob("*/claims.csv"), *reports.glob("*/comparison.csv")]]
+    for t in re.findall(r"<table.*?</table>", page, flags=re.S):
+        rows = [[html.unescape(re.sub(r"<[^>]+>", "", c)).strip()
+                 for c in re.findall(r"<t[dh]\b[^>]*>(.*?)</t[dh]>", r, flags=re.S)]
+                for r in re.findall(r"<tr\b.*?</tr>", t, flags=re.S)]
+        if len(rows) > 1:
+            frames.append(pd.DataFrame(rows[1:], columns=rows[0]))
+    for df in frames:
+        known.add(str(len(df)))
+        for col in df.columns:
+            known.update(_NUMBER.findall(str(col)))
+            values = df[col].astype(str)
+            known.update(str(n) for n in values.value_counts())
+            for v in values:
+                known.update(_NUMBER.findall(v))
+    for p in reports.glob("*/report.md"):
+        lines = p.read_text(encoding="utf-8").splitlines()
+        for line in lines[:1] + [x for x in lines if x.startswith("**Set-up.**")]:
+            known.update(_NUMBER.findall(line))
+    return known
+
+def _prose_numbers(reports):
+    page = (reports / "index.html").read_text(encoding="utf-8")
+    body = page.split("<body>", 1)[1]
+    body = re.sub(r"<(table|style|footer|nav|code)\b.*?</\1>", " ", body, flags=re.S)
+    text = html.unescape(re.sub(r"<[^>]+>", " ", body))
+    # references to the thesis's sections, figures, tables and equations are not results
+    text = re.sub(r"(§|\bFigs?\.?|\bTables?|\bCh\.|\b[Cc]hapter|\bEq\.|\bcases?|\bScenarios?)\s*"
+                  r"[\d.]+(?:\s*[–-]\s*[\d.]+)?", " ", text)
+    return text, _NUMBER.findall(text)
+
+
+def test_every_number_on_the_index_comes_from_a_table(built_reports):
+    known = _table_numbers(built_reports)
+    text, numbers = _prose_numbers(built_reports)
+    assert len(numbers) > 30
+    assert [n for n in numbers if n not in known] == []
+
+
+def test_the_index_opens_on_its_bottom_line_and_shows_every_why(built_reports):
+    page = (built_reports / "index.html").read_text(encoding="utf-8")
+    heads = re.findall(r"<h2 id=\"[^\"]+\">(.*?)</h2>", page)
+    assert heads[0] == "Bottom line"
+    bottom = page.split('id="bottom-line"', 1)[1].split("<h2", 1)[0]
+    assert bottom.count(". ") >= 4 and "%" in bottom
+    for stale in ("not built here", "ANDES agreement", "Test: pipeline."):
+        assert stale not in page
+    claims = pd.concat([pd.read_csv(built_reports / ch / "claims.csv") for ch in CHAPTERS])
+    failing = claims[claims["verdict"].isin(["does not hold", "holds partly"])]
+    for why in failing["why"].dropna():
+        assert str(why) in html.unescape(page), why
+    rows = page.split('<table class="claims">')[1:]
+    assert rows and not any("…" in r.split("</table>")[0] for r in rows)

@@ -58,13 +58,15 @@ class Artifacts:
         self.files = {}
         self.texts = {}
 
-    def add_table(self, name, df, caption, made_by, verdict_column="verdict"):
-        """Keep a table for ``tables/<name>.csv`` and show it in the report."""
+    def add_table(self, name, df, caption, made_by, verdict_column="verdict", fold=False):
+        """Keep a table for ``tables/<name>.csv`` and show it in the report (``fold``:
+        folded under its caption, for material a reader does not need first)."""
         self.tables[name] = df
         if in_notebook():
             _show(df, f"{caption} ({name}.csv)")
-        self.report.table(df, f"{caption} — `tables/{name}.csv`, made by {self.script} "
-                              f"({made_by})", verdict_column=verdict_column)
+        self.report.table(df, f"{caption} — [tables/{name}.csv](tables/{name}.csv), made "
+                              f"by {self.script} ({made_by})", verdict_column=verdict_column,
+                          fold=fold)
 
     def add_csv(self, name, df):
         """A CSV file written beside the report (not shown as a table)."""

@@ -121,6 +121,7 @@ class Table(Block):
     caption: str = ""
     verdict_column: str = "verdict"
     markdown_columns: tuple = ()
+    fold: bool = False          # folded whatever its length (developer material)
 
     def markdown(self, page):
         cols = [str(c) for c in self.df.columns]
@@ -137,7 +138,8 @@ class Table(Block):
                  [(isinstance(v, str), self._cell(k, v)) for k, v in rec.items()])
                 for rec in self.df.to_dict("records")]
         return TEMPLATES.get_template("table.html.j2").render(
-            head=[str(c) for c in self.df.columns], rows=rows, folded=len(rows) > LONG_TABLE,
+            head=[str(c) for c in self.df.columns], rows=rows,
+            folded=self.fold or len(rows) > LONG_TABLE,
             caption=Markup(render_inline(self.caption)), tally=self._tally(vcol))
 
     def _cell(self, column, value):
@@ -298,9 +300,10 @@ class Report:
         if str(markdown or "").strip():
             self.add(Text(markdown))
 
-    def table(self, df, caption="", verdict_column="verdict", markdown_columns=()):
-        """A table (see :class:`Table`); the DataFrame is copied."""
-        self.add(Table(df.copy(), caption, verdict_column, tuple(markdown_columns)))
+    def table(self, df, caption="", verdict_column="verdict", markdown_columns=(), fold=False):
+        """A table (see :class:`Table`); the DataFrame is copied; ``fold``: shown folded
+        under its caption whatever its length (material for developers)."""
+        self.add(Table(df.copy(), caption, verdict_column, tuple(markdown_columns), fold))
 
     def figure(self, path, caption):
         """A PNG figure, ``path`` relative to the folder the page is written to."""
@@ -332,14 +335,24 @@ class Report:
         head += [_toc_markdown(self.toc())] if self.toc() else []
         return "\n\n".join(head + [b.markdown(page) for b in self.blocks]) + "\n"
 
-    def html(self, base):
-        """The report as one HTML page; figures are read from ``base`` and embedded."""
+    def html(self, base, page_name="report.html"):
+        """The report as one HTML page; figures are read from ``base`` and embedded.
+
+        Links to CSV files under ``base`` open an HTML view of the table, written beside
+        the CSV (:mod:`pipeline.present.viewer`); a recording (``*.rrd``) in ``base`` is
+        linked with the command that opens it; the foot shows the run's provenance
+        (:mod:`pipeline.present.provenance`)."""
+        from pipeline.present.provenance import provenance
+        from pipeline.present.viewer import link_viewers
         title_id = slug(self.title)
         page = Page(Path(base), {title_id})
-        body = [Markup(b.html(page)) for b in self.blocks]
+        foot = TEMPLATES.get_template("provenance.html.j2").render(rows=provenance())
+        body = [link_viewers(b.html(page), base, page_name, foot) for b in self.blocks]
+        recordings = sorted(p.name for p in Path(base).glob("*.rrd"))
         return TEMPLATES.get_template("report.html.j2").render(
             title=self.title, title_id=title_id, home=self.home, home_text=self.home_text,
-            toc=_toc_tree(self.toc()), body=body, css=Markup(self.style())) + "\n"
+            toc=_toc_tree(self.toc()), body=body, css=Markup(self.style()),
+            recordings=recordings, foot=Markup(foot)) + "\n"
 
     def style(self):
         """The page's CSS: the sheets named by ``css``."""
