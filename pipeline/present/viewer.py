@@ -41,16 +41,18 @@ body { font-family: sans-serif; margin: 1em; color: #222 }
 .scroll { overflow-x: auto; max-width: 100% }
 table { border-collapse: collapse; font-size: 12px }
 td, th { border: 1px solid #ccc; padding: 2px 6px; vertical-align: top; text-align: left;
-         max-width: 480px; overflow-wrap: anywhere }
-th { background: #eee; cursor: pointer; position: sticky; top: 0 }
+         max-width: 480px; overflow-wrap: break-word }
+th { background: #eee; cursor: pointer; position: sticky; top: 0; white-space: nowrap }
 th[data-dir=asc]::after { content: " ▲" } th[data-dir=desc]::after { content: " ▼" }
-td.n { text-align: right; font-family: monospace }
+td.n { text-align: right; font-family: monospace; white-space: nowrap }
 input { font-size: 14px; padding: 2px 6px; width: 24em }
 .reproduced, .holds, .full { background: #d7f0d7 }
 .differs, .does-not-hold, .failed { background: #fbe3e3 }
 .erratum, .holds-partly, .partial { background: #fff4d6 }
 nav, .count { font-size: 13px; margin: .4em 0 }
-footer { font-size: 11px; color: #555; margin-top: 1em }
+footer { font-size: 12px; color: #444; border-top: 1px solid #ccc; margin-top: 1.5em }
+footer dl { display: grid; grid-template-columns: max-content 1fr; gap: 0 1em; margin: .3em 0 }
+footer dt { font-weight: bold } footer dd { margin: 0 }
 """
 
 
