@@ -134,7 +134,7 @@ S_pss = {out: switching_matrix(A1_pss, A2_pss, pss.output_row(out))[0] for out i
 M_pss = santarelli_matrix(F1, F2)
 
 # %% [markdown]
-# ### §4.2 readings from the printed inputs (issue 14)
+# ### §4.2 readings from the printed inputs
 #
 # K1 is not printed, but Santarelli's F1 and F2 are built from the stable eigenvalues of A2:
 # the two poles A2 keeps from A1 and −1. The printed F1, F2 therefore fix K1's kept poles
@@ -343,7 +343,7 @@ S_output = {inp: which[which.matrix == f"4.3/S/{inp}"].sort_values(
     for inp in UPFC_INPUTS}
 
 # %% [markdown]
-# ### §4.3 readings (issue 14): the printed gains, and B within its printed digits
+# ### §4.3 readings: the printed gains, and B within its printed digits
 #
 # S from the printed, rounded K1 and K2. B is printed with 2–4 significant digits: the
 # column of each input is fitted, inside the interval its printed digits allow, to the eight
@@ -640,7 +640,7 @@ art.add_table("performance", pd.DataFrame(
      for k, r in runs.items()]), "Mp, Ts and J of every run", "pipeline.control.metrics")
 
 # %% [markdown]
-# ## The hard cases (issue 14): what was tried on each, and what the readings reproduce
+# ## The hard cases: what was tried on each, and what the readings reproduce
 
 # %%
 hard += [
@@ -664,7 +664,7 @@ by_item = pd.DataFrame({"item": item, "reading": differing["reading"].fillna("")
     differs=("reading", "size"), with_reading=("reading", lambda r: int((r != "").sum())),
     explained=("explained", lambda e: int((e == "yes").sum())))
 art.add_table("hard_cases", pd.DataFrame(hard),
-              "Chapter 4's hard cases: what was tried on each and what it gave (issue 14; "
+              "Chapter 4's hard cases: what was tried on each and what it gave ("
               "the readings are passed to the comparison, which never counts them as ours)",
               "chapters/chapter4.py")
 art.add_table("hard_cases_by_item", by_item.reset_index(),

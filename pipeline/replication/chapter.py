@@ -148,8 +148,8 @@ class ChapterRun:
         self.artifacts.add_table(
             "forensic_search", findings, "Forensic search: for every differing printed number, "
             "the single typesetting changes and matrix checks that would explain it, and the "
-            "second printed number that confirms or contradicts each", "pipeline.replication.forensic.search",
-            verdict_column="")
+            "second printed number that confirms or contradicts each (for developers)",
+            "pipeline.replication.forensic.search", verdict_column="", fold=True)
         report.text("**Definitions.** " + " ".join(
             f"{k}: {v}." for k, v in metrics.DEFINITIONS.items()) + extra_definitions)
         report.table(compare.summary(cmp), "Per printed item (gain vector, matrix, table): "
