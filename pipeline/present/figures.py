@@ -9,11 +9,27 @@ import numpy as np  # noqa: E402
 
 LABELS = {"d_delta": "Δδ (rad)", "d_omega": "Δω (pu)", "d_Eq": "ΔE'q", "d_Efd": "ΔEfd"}
 STYLE = {"dpi": 90}
-plt.rcParams.update({"font.size": 8, "axes.grid": True, "grid.alpha": 0.3,
+# Sizes in points at STYLE's dpi: 9 pt is 11 px on screen at the embedded size, 8 pt 10 px.
+plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
                      "svg.hashsalt": "thesis", "path.simplify": True})
 
 
 PLOT_POINTS = 2000
+UNITS = {}          # {state: unit} of the model or study file being drawn (label_of)
+
+
+def label_of(state, units=None):
+    """An axis label with its unit: the model or study file's ``units`` first, then
+    :data:`LABELS`."""
+    units = {**UNITS, **(units or {})}
+    if state in units:
+        return f"{LABELS.get(state, state).split(' (')[0]} ({units[state]})"
+    return LABELS.get(state, state)
+
+
+def is_switched(legend):
+    """Whether a curve's legend names a switched run (``Switch …``, ``Sw1``, ``switched``)."""
+    return str(legend).lower().startswith(("sw", "switch"))
 
 
 def fixed_margins(fig, nrows, ncols, left=0.75, right=0.15, bottom=0.42, top=0.5,
@@ -37,19 +53,23 @@ def _shown(t, t_show):
     return idx[::max(1, idx.size // PLOT_POINTS)]
 
 
-def response_grid(panels, t, t_show, title, ncols=2):
-    """A grid of panels; each panel is ``(subtitle, output_state, {legend: y})``."""
+def response_grid(panels, t, t_show, title, ncols=2, units=None):
+    """A grid of panels; each panel is ``(subtitle, output_state, {legend: y})``;
+    ``units`` ``{state: unit}`` names the y axes' units (see :func:`label_of`)."""
     n = len(panels)
     nrows = (n + ncols - 1) // ncols
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 2.3 * nrows), squeeze=False)
     mask = _shown(t, t_show)
     for ax, (subtitle, state, curves) in zip(axes.flat, panels):
-        for legend, y in curves.items():
-            ax.plot(t[mask], y[mask], lw=1.0, label=legend)
+        # The switched run dashed on top, so the solid loops under it stay visible.
+        for legend, y in sorted(curves.items(), key=lambda kv: is_switched(kv[0])):
+            style = dict(lw=1.7, ls=(0, (4, 2)), zorder=3, color="k") if \
+                is_switched(legend) else dict(lw=1.2)
+            ax.plot(t[mask], y[mask], label=legend, **style)
         ax.set_title(subtitle)
         ax.set_xlabel("time (s)")
-        ax.set_ylabel(LABELS.get(state, state))
-        ax.legend(loc="upper right", fontsize=7)
+        ax.set_ylabel(label_of(state, units))
+        ax.legend(loc="upper right", fontsize=8)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(title)
@@ -88,29 +108,57 @@ def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
     """Maps over a two-parameter grid; each panel is ``(subtitle, Z, colormap, center)``
     with ``Z[i, j]`` at ``(x_values[j], y_values[i])``; ``center`` (or None) is the value
     drawn white on a diverging map (e.g. 1 for a ratio, 0 for a gain)."""
-    from matplotlib.colors import TwoSlopeNorm
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 2.9), squeeze=False)
+    from matplotlib.colors import Normalize
+    cols = max(len(x_values), 1)
+    width = max(4.2, 0.62 * cols + 1.6)       # room for a 4-character label per cell
+    fig, axes = plt.subplots(1, len(panels), figsize=(width * len(panels), 3.3), squeeze=False)
+    cell_font = 8 if cols <= 8 else 7
     for ax, (subtitle, Z, cmap, center) in zip(axes.flat, panels):
         Z = np.asarray(Z, float)
         finite = Z[np.isfinite(Z)]
         norm = None
-        if center is not None and finite.size:   # the center white, whatever the range
+        constant = finite.size == 0 or np.ptp(finite) <= 1e-9 * max(1.0, np.abs(finite).max())
+        if center is not None and finite.size:
+            # One scale on both sides of the center (white): a ratio of 1.0001 stays
+            # nearly white beside one of 0.88, never as saturated as it.
             spread = max(np.abs(finite - center).max(), 1e-12)
-            norm = TwoSlopeNorm(vcenter=center, vmin=min(finite.min(), center - 1e-3 * spread),
-                                vmax=max(finite.max(), center + 1e-3 * spread))
+            norm = Normalize(vmin=center - spread, vmax=center + spread)
         im = ax.imshow(Z, origin="lower", aspect="auto", cmap=cmap, norm=norm,
                        extent=(-0.5, len(x_values) - 0.5, -0.5, len(y_values) - 0.5))
         for i in range(Z.shape[0]):
             for j in range(Z.shape[1]):
                 ax.text(j, i, "–" if not np.isfinite(Z[i, j]) else f"{Z[i, j]:.3g}",
-                        ha="center", va="center", fontsize=6)
-        ax.set_xticks(range(len(x_values)), [f"{v:g}" for v in x_values])
+                        ha="center", va="center", fontsize=cell_font)
+        ax.set_xticks(range(len(x_values)), [f"{v:g}" for v in x_values],
+                      rotation=45 if cols > 8 else 0)
         ax.set_yticks(range(len(y_values)), [f"{v:g}" for v in y_values])
         ax.set_xlabel(x_name)
         ax.set_ylabel(y_name)
         ax.set_title(subtitle)
         ax.grid(False)
-        fig.colorbar(im, ax=ax, shrink=0.85)
+        if constant:            # one colour: a bar would only show a range of rounding
+            ax.set_title(f"{subtitle}\n(the same everywhere)")
+        else:
+            fig.colorbar(im, ax=ax, shrink=0.85, pad=0.02)
     fig.suptitle(title)
-    fixed_margins(fig, 1, len(panels), left=0.6, wgap=0.9, right=0.1)
+    fixed_margins(fig, 1, len(panels), left=0.7, wgap=1.3, right=0.45, top=0.75)
+    return fig
+
+
+def pole_map(loops, title):
+    """Closed-loop poles in the complex plane, one marker per loop; ``loops`` is
+    ``{loop name: [complex eigenvalues]}``. The imaginary axis is drawn: left of it, stable."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    markers = "oxs^vD+*"
+    for k, (name, lam) in enumerate(loops.items()):
+        lam = np.asarray(lam, complex)
+        ax.plot(lam.real, lam.imag, ls="none", marker=markers[k % len(markers)], ms=6,
+                mfc="none", mec=f"C{k}", mew=1.3, label=name, zorder=3)
+    ax.axvline(0.0, color="k", lw=0.9)
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel("real part (1/s)")
+    ax.set_ylabel("imaginary part (rad/s)")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+    fixed_margins(fig, 1, 1, left=0.8, top=0.4)
     return fig

@@ -36,13 +36,22 @@ from pipeline.study.spec import (MAX_EVENTS, AlgorithmI, AlgorithmII, Disturbanc
 METHODS = ("lqr", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
                  "loops", "law", "pairs", "experiments", "max_events", "grid",
-                 "devices"},
+                 "devices", "units"},
          "loop": {"point", "input", "inputs", "method", "rule", "Q", "R", "output", "poles",
                   "stages", "growth", "K"},
          "law": {"algorithm", "output", "partner"},
          "pair": {"master", "alternate", "name", "law"},
          "experiment": {"name", "output", "x0", "disturbance"},
          "disturbance": {"kind", "input", "state", "size"}}
+
+
+def _units(spec, path):
+    """``units = {angle = "rad", speed = "pu"}``: the unit of each state or output, shown
+    on the figures' axes."""
+    if not isinstance(spec, dict) or not all(isinstance(v, str) for v in spec.values()):
+        raise DataError(path, "units", "expected a table of strings, e.g. "
+                                       'units = {angle = "rad", speed = "pu"}')
+    return {str(k): v for k, v in spec.items()}
 
 
 def parse_study(doc, path):
@@ -62,6 +71,7 @@ def parse_study(doc, path):
     study = Study(
         name=safe_name(doc.get("name", path.stem), path, "name"),
         title=_text(doc.get("title", ""), path, "title"),
+        units=_units(doc.get("units", {}), path),
         points=points,
         loops=[_loop(name, spec, path) for name, spec in loops.items()],
         pairs=[_pair(i, spec, path) for i, spec in enumerate(doc.get("pairs", []))],

@@ -38,7 +38,14 @@ def write_study(result, out, script="python -m pipeline study"):
     art.report.heading("Designs")
     art.add_table("gains", result.gains(), "Gains per loop and input (u = −Kx)",
                   "pipeline.study.design_loop", verdict_column="")
-    art.add_table("eigenvalues", result.eigenvalues(), "Closed-loop eigenvalues",
+    eig = result.eigenvalues()
+    art.add_figure("poles", figures.pole_map,
+                   ({loop: (g["real"] + 1j * g["imag"]).to_numpy()
+                     for loop, g in eig.groupby("loop", sort=False)},
+                    "Closed-loop poles of every loop"),
+                   "Pole map: the closed-loop eigenvalues of every loop (the table below "
+                   "lists them)", "numpy.linalg.eigvals of A − BK")
+    art.add_table("eigenvalues", eig, "Closed-loop eigenvalues",
                   "numpy.linalg.eigvals of A − BK", verdict_column="")
     art.add_table("switching_matrices", result.switching_matrices(),
                   "Switching matrix of each pair and experiment (Algorithm II: "
@@ -140,7 +147,8 @@ def _figures(result, art):
             t = sw.t
         name = entity(pair.label)
         art.add_figure(f"response_{name}", figures.response_grid,
-                       (panels, t, t_show, f"{pair.label}: single loops and switched"),
+                       (panels, t, t_show, f"{pair.label}: single loops and switched", 2,
+                        study.units),
                        f"Outputs of {pair.label}: master, alternate and the switched loop",
                        "pipeline.present.figures.response_grid")
         art.add_figure(f"sigma_{name}", figures.sigma_grid,

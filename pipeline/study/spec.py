@@ -169,6 +169,7 @@ class Study:
     source: str = ""              # the study file, if any (named in every error)
     sha256: str = ""
     max_events: int = MAX_EVENTS  # switching events of one switched run, at most
+    units: dict = field(default_factory=dict)   # {state or output: unit} for the axes
 
 
 
