@@ -26,6 +26,9 @@ The arrays a switched run shows are built in :mod:`pipeline.present.traces`.
 """
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import re
 import uuid
 from dataclasses import dataclass, field
@@ -416,20 +419,38 @@ class _Blueprint:
 
 
 # -- writing -------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _quiet_stderr():
+    """File descriptor 2 to /dev/null for the block (the Rust side of rerun writes to it
+    directly, past ``sys.stderr``)."""
+    import os
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 class _Writer:
     """One rerun file being written: no wall-clock properties, no log time or tick, every
     item static or on the ``time`` index; one method per kind of item."""
 
     def __init__(self, application_id, recording_id):
-        import rerun as rr
-        self.rr = rr
-        self.stream = rr.RecordingStream(application_id, recording_id=recording_id,
-                                         send_properties=False)
+        with _quiet_stderr():      # rerun's first-run analytics banner (20 lines) is not ours
+            import rerun as rr
+            self.rr = rr
+            self.stream = rr.RecordingStream(application_id, recording_id=recording_id,
+                                             send_properties=False)
         self.stream.set_log_time_enabled(False)
         self.stream.set_log_tick_enabled(False)
 
     def save(self, path, blueprint):
-        self.stream.save(str(path), default_blueprint=blueprint)
+        with _quiet_stderr():
+            self.stream.save(str(path), default_blueprint=blueprint)
 
     def document(self, entity, sections):
         self.stream.log(entity, self.rr.TextDocument("\n\n".join(sections),

@@ -12,6 +12,7 @@ __all__ = ["ENABLED", "Progress", "say", "set_context"]
 ENABLED = False     # set by pipeline.cli
 CONTEXT = ""        # the run it belongs to, e.g. "chapter6" (prefix of every line)
 WIDTH = 24          # characters of the bar
+QUIET_FOR = 2.0     # seconds: shorter work shows no progress
 
 
 def set_context(name):
@@ -29,8 +30,9 @@ def say(message):
 class Progress:
     """``k of n`` done for one stage of a run.
 
-    On a terminal the line redraws in place; elsewhere it prints when the stage starts and
-    at each quarter, so a log shows how far a run got without one line per item.
+    On a terminal the line redraws in place; elsewhere it prints at each quarter, so a log
+    shows how far a run got without one line per item. Work that is short (done within
+    :data:`QUIET_FOR` seconds, or of one item) prints nothing: the stage's own line says it.
     """
 
     def __init__(self, what, total, stream=None):
@@ -39,14 +41,14 @@ class Progress:
         self.tty = self.stream.isatty()
         self.started = time.monotonic()
         self._quarter = 0
-        if ENABLED and not self.tty:
-            say(f"{what}: {total} to do")
 
     def advance(self, n=1):
         self.done += n
         if not ENABLED:
             return
         elapsed = time.monotonic() - self.started
+        if self.total <= 1 or elapsed < QUIET_FOR:
+            return
         if self.tty:
             filled = int(WIDTH * self.done / max(self.total, 1))
             prefix = f"[{CONTEXT}] " if CONTEXT else ""
