@@ -18,6 +18,7 @@ import argparse
 import os
 import runpy
 import sys
+import textwrap
 import warnings
 from pathlib import Path
 
@@ -50,11 +51,27 @@ def _parser():
                                      description="Switched FACTS control studies and the "
                                                  "replication of the thesis's chapters.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    study = sub.add_parser("study", help="run a study file on your own system")
+
+    def add(name, help, description, *examples):
+        """A subcommand whose --help has a description and examples."""
+        return sub.add_parser(name, help=help, description=textwrap.fill(description, 88),
+                              epilog="examples:\n" + "\n".join(f"  {e}" for e in examples),
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    study = add("study", "run a study file on your own system",
+                "Design the study file's loops, switch between them (Algorithm I or II), "
+                "simulate every experiment and write tables, figures, a rerun recording and "
+                "an HTML report.",
+                "python -m pipeline study data/studies/two_points.toml",
+                "python -m pipeline study my_system.toml --out /tmp/my_study")
     study.add_argument("file", help="study file (TOML; see data/studies/two_points.toml)")
     study.add_argument("--out", help="output folder (default reports/studies/<study name>)")
-    sweep = sub.add_parser("sweep", help="a sweep over operating points, inputs and faults "
-                                         "(on Dask)")
+    sweep = add("sweep", "a sweep over operating points, inputs and faults (on Dask)",
+                "Run a study over a grid of loads, lines, inputs and faults, on a local Dask "
+                "cluster or an existing scheduler; finished tasks are cached, so an "
+                "interrupted sweep resumes. Writes maps of where switching helps.",
+                "python -m pipeline sweep data/sweeps/default.toml",
+                "python -m pipeline sweep data/sweeps/default.toml --workers 0   # a plain loop")
     sweep.add_argument("file", help="sweep file (TOML; see data/sweeps/default.toml)")
     sweep.add_argument("--out", help="output folder (default reports/sweeps/<sweep name>)")
     sweep.add_argument("--scheduler", help="address of an existing Dask scheduler "
@@ -64,20 +81,38 @@ def _parser():
     sweep.add_argument("--cache", help="folder of finished tasks, so an interrupted sweep "
                                        "resumes (default reports/sweeps/.cache/<name>)")
     for name in CHAPTERS:
-        ch = sub.add_parser(name, help=f"run the replication of {name}")
+        ch = add(name, f"run the replication of {name}",
+                 f"Recompute every number {name} of the thesis prints from its models, "
+                 f"compare each with the print, test the chapter's claims, and write "
+                 f"reports/{name}/ (report.html, comparison.csv, claims.csv, tables, "
+                 f"figures, {name}.rrd).",
+                 f"python -m pipeline {name}",
+                 f"python -m pipeline {name} --model my_models.toml --out /tmp/{name}")
         ch.add_argument("--model", help=f"run {name}'s study on this model file (same "
                                         f"schema as data/models/{name}.toml)")
         ch.add_argument("--out", help=f"output folder (default reports/{name}, or "
                                       f"reports/{name}-<model file name> with --model)")
-    physics = sub.add_parser("physics", help="machine data to the thesis's models, and its "
-                                             "designs through a fault (reports/physics)")
+    physics = add("physics", "machine data to the thesis's models, and its designs through "
+                             "a fault (reports/physics)",
+                  "Build the thesis's linear models from machine and network data, compare "
+                  "them with the model files, check them against ANDES, and run the designs "
+                  "through a fault on the nonlinear plant.",
+                  "python -m pipeline physics", "python -m pipeline physics --out /tmp/physics")
     physics.add_argument("--out", help="output folder (default reports/physics)")
-    sub.add_parser("conclusions", help="the claims of the thesis's conclusions, tested on "
-                                       "every chapter's tables (after the chapters)")
-    sub.add_parser("index", help="the whole-replication index (after the chapters)")
-    everything = sub.add_parser("all", help="every out-of-date chapter, the example study "
-                                            "and the physics study, two at a time, then "
-                                            "the index (what `make all` runs)")
+    add("conclusions", "the claims of the thesis's conclusions, tested on every chapter's "
+                       "tables (after the chapters)",
+        "Test the claims of the thesis's conclusions (§8.1, the abstract) on the tables the "
+        "chapters wrote; writes reports/conclusions/claims.csv.",
+        "python -m pipeline conclusions")
+    add("index", "the whole-replication index (after the chapters)",
+        "Read what the chapters wrote and write reports/index.html: the bottom line, the "
+        "claims that fail and why, the scoreboard and the errata.",
+        "python -m pipeline index")
+    everything = add("all", "every out-of-date chapter, the example study and the physics "
+                            "study, two at a time, then the index (what `make all` runs)",
+                     "Run every stage whose inputs changed since its outputs were written "
+                     "(two at a time), then the conclusions and the index.",
+                     "python -m pipeline all", "python -m pipeline all --force")
     everything.add_argument("--force", action="store_true",
                             help="run every stage, up to date or not")
     return parser
