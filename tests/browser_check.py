@@ -132,6 +132,9 @@ def check(page, exe, shots):
     problems += layout(page, exe)
     text = html.unescape(re.sub(r"<[^>]+>", " ", re.sub(
         r"<(code|pre|style|title)\b.*?</\1>", " ", dom, flags=re.S)))
+    if m := re.search(r"\b[Ii]ssue \d+", text):
+        problems.append(f"{page}: names an issue of the project: "
+                        f"{text[max(0, m.start() - 30):m.end() + 10]!r}")
     for mark in ("`", "**"):
         if mark in text:
             at = text.index(mark)

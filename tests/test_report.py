@@ -452,6 +452,7 @@ def test_chapter_report_opens_with_findings_and_links_resolve(built_reports, cha
             assert (folder / html.unescape(link.split("#")[0])).is_file(), link
     body = page.split("<body>")[1]
     assert "``" not in body and not re.search(r"\*\*\w", body)
+    assert not re.search(r"\(issue \d+", body) and "Test: pipeline." not in body
     claims = pd.read_csv(folder / "claims.csv")
     assert len(claims) and page.index('<table class="claims">') < page.index('id="scoreboard"')
     assert page.count("<tr class=") >= len(claims)

@@ -27,6 +27,12 @@ def label_of(state, units=None):
     return LABELS.get(state, state)
 
 
+# Switched runs: dashed, on top, each its own colour and dash.
+SWITCHED_STYLES = (dict(lw=1.7, ls=(0, (4, 2)), zorder=3, color="k"),
+                   dict(lw=1.7, ls=(0, (1.5, 1.5)), zorder=4, color="C3"),
+                   dict(lw=1.7, ls=(0, (6, 2, 1.5, 2)), zorder=5, color="C4"))
+
+
 def is_switched(legend):
     """Whether a curve's legend names a switched run (``Switch …``, ``Sw1``, ``switched``)."""
     return str(legend).lower().startswith(("sw", "switch"))
@@ -62,9 +68,12 @@ def response_grid(panels, t, t_show, title, ncols=2, units=None):
     mask = _shown(t, t_show)
     for ax, (subtitle, state, curves) in zip(axes.flat, panels):
         # The switched run dashed on top, so the solid loops under it stay visible.
+        switched = 0
         for legend, y in sorted(curves.items(), key=lambda kv: is_switched(kv[0])):
-            style = dict(lw=1.7, ls=(0, (4, 2)), zorder=3, color="k") if \
-                is_switched(legend) else dict(lw=1.2)
+            style = dict(lw=1.2)
+            if is_switched(legend):
+                style = SWITCHED_STYLES[switched % len(SWITCHED_STYLES)]
+                switched += 1
             ax.plot(t[mask], y[mask], label=legend, **style)
         ax.set_title(subtitle)
         ax.set_xlabel("time (s)")
