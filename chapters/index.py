@@ -54,6 +54,12 @@ STUDIES = [
 BEYOND = ("physics/report.html", "studies/*/report.html", "sweeps/*/report.html")
 
 
+INF_RATIO = ("*Worst ratio inf*: the value it should not exceed is 0 (a loop alone with no "
+             "overshoot, |Mp| = 0, or already settled, Ts = 0), so any positive value of the "
+             "switched loop is an infinite ratio: the claim fails there however small that "
+             "value is.")
+
+
 def chapter_title(reports, chapter):
     """The chapter report's title (the first line of its report.md)."""
     path = reports / chapter / "report.md"
@@ -83,6 +89,8 @@ def conclusions(report, claims, comparisons=None):
                 "(`python -m pipeline conclusions`, `pipeline.replication.claims`; all: "
                 "[conclusions/claims.csv](conclusions/claims.csv)).")
     report.claims(c, link_prefix="", brief=True)
+    if c["ours"].astype(str).str.contains("ratio inf").any():
+        report.text(INF_RATIO)
 
 
 def main_findings(report, reports, comparisons, claims, studies):
@@ -113,6 +121,8 @@ def main_findings(report, reports, comparisons, claims, studies):
             f"[claims.csv]({ch}/claims.csv)).")
         if len(shown):
             report.claims(shown, link_prefix=f"{ch}/", brief=True)
+            if shown["ours"].astype(str).str.contains("ratio inf").any():
+                report.text(INF_RATIO)
 
 
 def beyond_the_thesis(report, reports):

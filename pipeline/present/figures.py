@@ -82,7 +82,7 @@ def response_grid(panels, t, t_show, title, ncols=2, units=None):
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(title)
-    fixed_margins(fig, nrows, ncols)
+    fixed_margins(fig, nrows, ncols, top=0.62)
     return fig
 
 
