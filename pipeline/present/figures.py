@@ -113,13 +113,19 @@ def save(fig, path):
     plt.close(fig)
 
 
+def _luminance(rgba):
+    """Relative luminance of a colour (0 black, 1 white): labels on dark cells go white."""
+    r, g, b = rgba[:3]
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+
 def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
     """Maps over a two-parameter grid; each panel is ``(subtitle, Z, colormap, center)``
     with ``Z[i, j]`` at ``(x_values[j], y_values[i])``; ``center`` (or None) is the value
     drawn white on a diverging map (e.g. 1 for a ratio, 0 for a gain)."""
     from matplotlib.colors import Normalize
     cols = max(len(x_values), 1)
-    width = max(4.2, 0.62 * cols + 1.6)       # room for a 4-character label per cell
+    width = max(3.6, 0.48 * cols + 1.2)       # room for a 5-character label per cell
     fig, axes = plt.subplots(1, len(panels), figsize=(width * len(panels), 3.3), squeeze=False)
     cell_font = 8 if cols <= 8 else 7
     for ax, (subtitle, Z, cmap, center) in zip(axes.flat, panels):
@@ -136,8 +142,10 @@ def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
                        extent=(-0.5, len(x_values) - 0.5, -0.5, len(y_values) - 0.5))
         for i in range(Z.shape[0]):
             for j in range(Z.shape[1]):
-                ax.text(j, i, "–" if not np.isfinite(Z[i, j]) else f"{Z[i, j]:.3g}",
-                        ha="center", va="center", fontsize=cell_font)
+                z = Z[i, j]
+                dark = np.isfinite(z) and _luminance(im.cmap(im.norm(z))) < 0.45
+                ax.text(j, i, "–" if not np.isfinite(z) else f"{z:.3g}", ha="center",
+                        va="center", fontsize=cell_font, color="w" if dark else "k")
         ax.set_xticks(range(len(x_values)), [f"{v:g}" for v in x_values],
                       rotation=45 if cols > 8 else 0)
         ax.set_yticks(range(len(y_values)), [f"{v:g}" for v in y_values])
@@ -150,7 +158,7 @@ def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
         else:
             fig.colorbar(im, ax=ax, shrink=0.85, pad=0.02)
     fig.suptitle(title)
-    fixed_margins(fig, 1, len(panels), left=0.7, wgap=1.3, right=0.45, top=0.75)
+    fixed_margins(fig, 1, len(panels), left=0.7, wgap=1.15, right=0.45, top=0.75)
     return fig
 
 
