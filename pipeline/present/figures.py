@@ -121,14 +121,15 @@ def _luminance(rgba):
 
 def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
     """Maps over a two-parameter grid; each panel is ``(subtitle, Z, colormap, center)``
-    with ``Z[i, j]`` at ``(x_values[j], y_values[i])``; ``center`` (or None) is the value
-    drawn white on a diverging map (e.g. 1 for a ratio, 0 for a gain)."""
+    (or ``(…, center, floor)``: the colour scale spans at least ``center ± floor``) with
+    ``Z[i, j]`` at ``(x_values[j], y_values[i])``; ``center`` (or None) is the value drawn
+    white on a diverging map (e.g. 1 for a ratio, 0 for a gain)."""
     from matplotlib.colors import Normalize
     cols = max(len(x_values), 1)
     width = max(3.6, 0.48 * cols + 1.2)       # room for a 5-character label per cell
     fig, axes = plt.subplots(1, len(panels), figsize=(width * len(panels), 3.3), squeeze=False)
     cell_font = 8 if cols <= 8 else 7
-    for ax, (subtitle, Z, cmap, center) in zip(axes.flat, panels):
+    for ax, (subtitle, Z, cmap, center, *floor) in zip(axes.flat, panels):
         Z = np.asarray(Z, float)
         finite = Z[np.isfinite(Z)]
         norm = None
@@ -136,7 +137,9 @@ def sweep_maps(panels, x_name, x_values, y_name, y_values, title):
         if center is not None and finite.size:
             # One scale on both sides of the center (white): a ratio of 1.0001 stays
             # nearly white beside one of 0.88, never as saturated as it.
-            spread = max(np.abs(finite - center).max(), 1e-12)
+            # at least 2 % of the center: differences smaller than that stay pale
+            # (or the panel's own floor, e.g. a few steps of the computation's resolution)
+            spread = max(np.abs(finite - center).max(), 0.02 * abs(center), *floor, 1e-12)
             norm = Normalize(vmin=center - spread, vmax=center + spread)
         im = ax.imshow(Z, origin="lower", aspect="auto", cmap=cmap, norm=norm,
                        extent=(-0.5, len(x_values) - 0.5, -0.5, len(y_values) - 0.5))

@@ -114,7 +114,8 @@ def _maps(sweep, ok, axes, art):
                                                           columns=x_values).to_numpy()
         panels = [("J switched / best loop", grid(HELPS), "RdBu_r", 1.0)]
         if "CCT gain" in g:
-            panels.append(("CCT gain (ms)", 1000 * grid("CCT gain"), "RdBu", 0.0))
+            # pale within 5 steps of the 2 ms bisection: such gains are its resolution
+            panels.append(("CCT gain (ms)", 1000 * grid("CCT gain"), "RdBu", 0.0, 10.0))
         panels.append(("sliding share", grid("sliding share"), "viridis", None))
         number = [p.name for p in sweep.pairs].index(pair) + 1   # names are unique, files too
         name = f"map_{inp}_pair{number}"
