@@ -666,7 +666,7 @@ by_item = pd.DataFrame({"item": item, "reading": differing["reading"].fillna("")
 art.add_table("hard_cases", pd.DataFrame(hard),
               "Chapter 4's hard cases: what was tried on each and what it gave ("
               "the readings are passed to the comparison, which never counts them as ours)",
-              "chapters/chapter4.py")
+              "chapters/chapter4.py", fold=True)
 art.add_table("hard_cases_by_item", by_item.reset_index(),
               "Differing rows per printed item: how many a reading reproduces and how many "
               "are explained in the strict sense (class reading, erratum or cause shown; "
