@@ -44,6 +44,7 @@ td, th { border: 1px solid #ccc; padding: 2px 6px; vertical-align: top; text-ali
          max-width: 480px; overflow-wrap: break-word }
 th { background: #eee; cursor: pointer; position: sticky; top: 0; white-space: nowrap }
 th[data-dir=asc]::after { content: " ▲" } th[data-dir=desc]::after { content: " ▼" }
+td.w { min-width: 26em }            /* long text: a readable column, not a sliver */
 td.n { text-align: right; font-family: monospace; white-space: nowrap }
 input { font-size: 14px; padding: 2px 6px; width: 24em }
 .reproduced, .holds, .full { background: #d7f0d7 }
@@ -86,7 +87,8 @@ def csv_page(path, back=None, foot=""):
     for r in body:
         cls = (' class="' + re.sub(r"[^\w-]+", "-", r[verdict].strip().lower()) + '"'
                if verdict is not None and verdict < len(r) else "")
-        cells = "".join(f'<td class="n">{e(c)}</td>' if _is_number(c) else f"<td>{e(c)}</td>"
+        cells = "".join(f'<td class="n">{e(c)}</td>' if _is_number(c) else
+                        f'<td class="w">{e(c)}</td>' if len(c) > 60 else f"<td>{e(c)}</td>"
                         for c in r)
         lines.append(f"<tr{cls}>{cells}</tr>")
     nav = f'<a href="{e(back)}">← the report</a> · ' if back else ""
