@@ -109,6 +109,13 @@ def test_sweep_command_writes_table_parquet_maps_and_report(sweep_file, tmp_path
         {p.name for p in (out / "figures").iterdir()}
     report = (out / "report.md").read_text()
     assert str(sweep_file) in report and "switching lowered J" in report
+    # the same sweep again into its own folder: every file in it (the Parquet table too) is
+    # one the marker lists, so the folder is replaced, not refused (the rows come cached)
+    again = subprocess.run([sys.executable, "-m", "pipeline", "sweep", str(sweep_file), "--out",
+                            str(out), "--workers", "0", "--cache", str(tmp_path / "c")],
+                           capture_output=True, text=True, cwd=ROOT)
+    assert again.returncode == 0, again.stderr
+    assert pd.read_parquet(out / "sweep.parquet").equals(pq)
 
 
 def test_sweep_file_errors_from_the_api(sweep_file):

@@ -57,6 +57,7 @@ class Artifacts:
         self.figures = []
         self.files = {}
         self.texts = {}
+        self.writers = {}
 
     def add_table(self, name, df, caption, made_by, verdict_column="verdict", fold=False):
         """Keep a table for ``tables/<name>.csv`` and show it in the report (``fold``:
@@ -75,6 +76,11 @@ class Artifacts:
     def add_text_file(self, name, text):
         """A text file written beside the report (e.g. a model file)."""
         self.texts[name] = text
+
+    def add_written_file(self, name, write):
+        """A file written beside the report by ``write(path)`` (e.g. a Parquet table), in the
+        staging folder like every other file, so the folder's marker lists it."""
+        self.writers[name] = write
 
     def add_figure(self, name, builder, args, caption, made_by):
         """Queue a figure: ``builder(*args)`` (a function of ``pipeline.present.figures``) makes it.
@@ -159,6 +165,8 @@ class Artifacts:
                 df.to_csv(out.path(name), index=False, float_format=CSV_FLOAT)
             for name, text in self.texts.items():
                 out.path(name).write_text(text, encoding="utf-8")
+            for name, write in self.writers.items():
+                write(out.path(name))
             for name, df in self.tables.items():
                 df.to_csv(out.path(f"tables/{name}.csv"), index=False, float_format=CSV_FLOAT)
             if self.recording.items:      # a run with no trajectories writes no recording

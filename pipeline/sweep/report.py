@@ -52,22 +52,13 @@ def write_sweep(sweep, table, stats, out, script="python -m pipeline sweep"):
         "not asymptotically stable).\n"
         "- **sliding share** — the fraction of the horizon the exact switched motion slides "
         "along xᵀSx = 0.")
-    target = art.write(out, sweep.name)
-    _parquet(table, target)
-    return target
+    # Parquet beside the CSV (pyarrow comes with rerun), staged with the rest
+    art.add_written_file("sweep.parquet", lambda path: table.to_parquet(path, index=False))
+    return art.write(out, sweep.name)
 
 
 def _grid_size(sweep):
     return int(np.prod([len(v) for v in sweep.grid.values()])) if sweep.grid else 0
-
-
-def _parquet(table, target):
-    # Parquet beside the CSV (pyarrow comes with rerun); written after the swap into our
-    # own folder, atomically.
-    import os
-    tmp = target / ".sweep.parquet.tmp"
-    table.to_parquet(tmp, index=False)
-    os.replace(tmp, target / "sweep.parquet")
 
 
 def _findings(sweep, table, ok):
