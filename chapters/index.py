@@ -146,25 +146,30 @@ def write_claims(reports, claims):
 
 
 def how_far_from_optimal(report, reports):
-    """Issue 20: each chapter's one-sentence answer (its report's "How far from optimal"
-    paragraph) with a link to its gap table."""
-    lines = []
+    """Each chapter's gap table (``tables/optimality.csv``) in one row: how far Algorithm II
+    and the best switching found are from the certified lower bound."""
+    from pipeline.replication.optimality import gap_summary
+    rows = []
     for ch in CHAPTERS:
-        path = reports / ch / "report.md"
-        md = path.read_text(encoding="utf-8") if path.exists() else ""
-        found = next((line for line in md.splitlines()
-                      if line.startswith("**How far from optimal.**")), "")
-        if found:
-            lines.append(f"- [{chapter_title(reports, ch)}]({ch}/report.html) — "
-                         f"{found.removeprefix('**How far from optimal.** ')} Table: "
-                         f"[{ch}/tables/optimality.csv]({ch}/tables/optimality.csv).")
-    if lines:
+        path = reports / ch / "tables" / "optimality.csv"
+        if path.exists():
+            rows.append({"chapter": f"[{chapter_title(reports, ch)}]({ch}/report.html)",
+                         **gap_summary(pd.read_csv(path)),
+                         "table": f"[{ch}/tables/optimality.csv]({ch}/tables/optimality.csv)"})
+    if rows:
         report.section("How far from optimal")
         report.text("The certified lower bound on J over [0, ∞) for every switching signal "
                     "between a pair's two loops (an SDP whose solution is certified in "
-                    "floating point), against Algorithm II, Algorithm I where the thesis "
-                    "uses it, each loop alone, min-switching and the Lyapunov–Metzler law "
-                    "(`pipeline.control.optimality`):\n\n" + "\n".join(lines))
+                    "floating point), against Algorithm II, each loop alone, min-switching, "
+                    "the Lyapunov–Metzler law and the best timed schedule found "
+                    "(`pipeline.control.optimality`). J* lies between the bound and the best "
+                    "found; a gap to the bound is an upper bound on the distance to the "
+                    "optimum. Each chapter's report says it in one sentence, with its worst "
+                    "case.")
+        report.table(pd.DataFrame(rows), "How far from optimal, per chapter (percent of the "
+                     "certified lower bound; made by chapters/index.py from each chapter's "
+                     "tables/optimality.csv)", verdict_column="",
+                     markdown_columns=("chapter", "table"))
 
 
 def build(reports):

@@ -13,8 +13,9 @@ import pandas as pd
 from pipeline.control.optimality import gap_row
 from pipeline.runtime.parallel import in_parallel
 
-__all__ = ["gap_table", "summary_sentence", "add_optimality_section", "COLUMNS",
-           "n_loop_table", "add_n_loop_section"]
+__all__ = ["gap_table", "summary_sentence", "gap_summary", "add_optimality_section", "COLUMNS",
+           "n_loop_table"]
+
 
 COLUMNS = {
     "bound": "lower bound (certified)",
@@ -89,6 +90,22 @@ def summary_sentence(df, what="experiments"):
             + " The bound is a "
             "quadratic certificate, so a gap is an upper bound on the distance to the "
             "optimum, not the distance itself.")
+
+
+def gap_summary(df):
+    """The numbers of :func:`summary_sentence` as one row (percentages to 0.1): Algorithm II
+    above the certified bound (max, median, within 5 %), the best switching found above it,
+    Algorithm II above the best found."""
+    g2, gb = df[COLUMNS["gap_II"]], df[COLUMNS["gap_best"]]
+    above = df[COLUMNS["II_J_inf"]] / df[COLUMNS["best_J_inf"]] - 1
+    pct = lambda v: round(100 * float(v), 1)  # noqa: E731
+    return {"cases": len(df), "bound not certified": int(g2.isna().sum()),
+            "Algorithm II above the bound, max %": pct(g2.max()),
+            "median %": pct(g2.median()), "within 5 %": int((g2 <= 0.05).sum()),
+            "best found above the bound, max %": pct(gb.max()),
+            "best found, median %": pct(gb.median()),
+            "Algorithm II above the best found, max %": pct(above.max()),
+            "Algorithm II above the best found, median %": pct(above.median())}
 
 
 def _law_name(key):
