@@ -8,7 +8,7 @@ LIB    := $(wildcard pipeline/*.py pipeline/*/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
-.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics sweep sweep-bench
+.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench
 
 EXAMPLE := reports/studies/two_points/report.html
 # ANDES, the peer simulator of the cross-checks (tests and the physics study); defined
@@ -78,9 +78,15 @@ recording-check: reports/index.html $(EXAMPLE) reports/physics/report.html
 # From machine data to the models, and the designs through a fault (about a minute).
 physics: reports/physics/report.html
 reports/physics/report.html: $(STAMP) $(PEERS) $(LIB) chapters/physics.py data/physics/plants.toml \
-		data/models/chapter4.toml data/models/chapter6.toml
+		data/physics/fit_search.toml data/models/chapter4.toml data/models/chapter6.toml
 	@echo "[physics] reports/physics"
 	$(PY) -m pipeline physics
+
+# The column-assignment search of the physics report's fits (384 assignments per print, a
+# few minutes): a research result stored as data/physics/fit_search.toml, which the physics
+# stage rebuilds and checks. Rerun after changing the fit code or the printed models.
+physics-search: $(STAMP)
+	$(PY) -m pipeline.replication.physics_fits
 
 # A study on your own system (a study file: schema in data/README.md); the example is part
 # of `make all`.

@@ -129,12 +129,15 @@ art.add_table("ch4_pss_constants", pd.DataFrame(
 
 # %%
 art.report.heading("The chapter-4 UPFC and chapter-6 models: what the physics can and cannot explain")
-fits = physics_fits.thesis_fits(workers=2)
+fits = physics_fits.stored_fits()     # the search's outcome (make physics-search), re-verified
 art.add_table("fits", physics_fits.summary(fits),
               "Best fits of Wang's SMIB + UPFC model to each printed model (every machine, "
               "network, UPFC and operating-point parameter free; all 384 column "
-              "assignments searched), and joint fits of the three chapter-6 loads",
-              "pipeline.replication.physics_fits.thesis_fits", verdict_column="")
+              "assignments searched), and joint fits of the three chapter-6 loads (the "
+              f"search's outcome is stored in `{physics_fits.SEARCH_FILE}`, made by "
+              f"`{physics_fits.SEARCH_COMMAND}`; this report rebuilds each fit from it and "
+              "checks its errors)",
+              "pipeline.replication.physics_fits.thesis_fits, stored_fits", verdict_column="")
 art.add_table("rank_test", pd.DataFrame(
     [{"model": k, "max change (printed digits)": r["max_units"],
       "rms change (printed digits)": r["rms_units"], "third singular value": r["sv"][2]}

@@ -54,6 +54,7 @@ CHAPTERS = ("chapter4", "chapter5", "chapter6", "chapter7")
 STAGES = (
     Stage("physics", ("physics",), ROOT / "reports/physics/report.html",
           (ROOT / "chapters/physics.py", ROOT / "data/physics/plants.toml",
+           ROOT / "data/physics/fit_search.toml",
            ROOT / "data/models/chapter4.toml", ROOT / "data/models/chapter6.toml")),
     *(_chapter(c) for c in ("chapter6", "chapter5", "chapter4", "chapter7")),
     Stage("study two_points", ("study", "data/studies/two_points.toml"),

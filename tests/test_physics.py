@@ -314,3 +314,37 @@ def test_a_cct_that_moves_with_the_horizon_is_flagged():
     op = ph.operating_point(p)
     c = nl.critical_clearing_time(p, op, None, t_end=2.5, bus="terminal")
     assert c.status == "bracketed" and c.confirmed is False and c.cct < 0.133
+
+
+def test_cct_runs_continue_the_stored_fault_on_motion_sample_for_sample(plant):
+    """Issue 22: critical_clearing_time starts each clearing time from one stored fault-on
+    run (with the controller's mode and dwell memory there) and stops at a pole slip; the
+    samples are simulate's, bit for bit, and so is every stability verdict."""
+    from dataclasses import replace
+    op = ph.operating_point(plant)
+    lin = ph.linearize(plant, op).to_model("here")
+    Ka = design_loop(lin, "deltaB", Lqr()).K
+    Kb = design_loop(lin, "deltaB", Lqr("custom", np.eye(4), 10 * np.eye(1))).K
+    S = np.diag([1.0, -1.0, 0.5, -0.2])
+    sw = nl.FeedbackLaw((Ka, Kb), ("deltaB",), S, {"deltaB": (-0.6, 0.6)})
+    for law in (nl.FeedbackLaw((Ka,), ("deltaB",)), sw, replace(sw, dwell=0.02)):
+        fast = nl._fastest_rate(plant, op, law, nl._split_inputs(law, op.u))
+        runs = nl._ClearingRuns(plant, op, law, 0.1, 600, "E", 0.0, 1e-3, fast)
+        for k in (1, 40, 150, 600):
+            ref = nl.simulate(plant, op, law, nl.Fault(0.1, k * 1e-3, "E"), 2.5, 1e-3, fast)
+            assert runs.stable(k, 2.5) == ref.stable(), (law.dwell, k)
+        k = 40                                        # a stable one: every sample equal
+        ref = nl.simulate(plant, op, law, nl.Fault(0.1, k * 1e-3, "E"), 2.5, 1e-3, fast)
+        assert ref.stable()
+        fault = nl.Fault(0.1, k * 1e-3, "E")
+        k_s = fault.samples(1e-3)[1]
+        n = 2500
+        X, sig, DU = np.empty((n + 1, 4)), np.ones(n + 1, dtype=np.int64), np.zeros((n + 1, 1))
+        X[:k_s + 1], sig[:k_s], DU[:k_s] = runs.X[:k_s + 1], runs.sig[:k_s], runs.DU[:k_s]
+        before = runs.changes[runs.changes < k_s]
+        filled = runs.kern.run_from(*runs._args(fault, n), X, sig, DU, k_s,
+                                    int(runs.sig[k_s - 1]),
+                                    int(before[-1]) if before.size else -10 ** 9, nl.POLE_SLIP)
+        assert filled == n + 1
+        assert np.array_equal(X, ref.x) and np.array_equal(sig, ref.sigma)
+        assert np.array_equal(DU, ref.du)

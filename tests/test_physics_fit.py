@@ -148,3 +148,24 @@ def test_ch4_print_fails_the_eq_row_test_with_Vdc_2():
     m = load_models(ROOT / "data/models/chapter4.toml")["upfc"]
     feas = pf.eq_row_feasibility(m, pf.labelled_assignment(m), Vdc=2.0, Vb=1.0)
     assert feas["slack"] < 0 and feas["Vdc_min"] > 2.0
+
+
+def test_the_stored_search_rebuilds_with_its_errors(tmp_path):
+    """Issue 22: the physics stage rebuilds the search's fits from data/physics/fit_search.toml
+    (make physics-search) and checks their errors; a stored x that no longer gives them is
+    refused."""
+    from pipeline.replication import physics_fits as pfits
+    fits = pfits.stored_fits()
+    assert set(fits["search"]) == {"upfc", "light", "normal", "heavy"}
+    for s in fits["search"].values():
+        assert s.labelled.max_rel > 1e-3 and s.best.rms_rel <= s.labelled.rms_rel
+    assert len(fits["joint"].results) == 3
+    text = (ROOT / pfits.SEARCH_FILE).read_text()
+    head, sep, tail = text.partition("[search.upfc.labelled]")
+    x_line = next(line for line in tail.splitlines() if line.startswith("x = ["))
+    first = x_line[5:].split(",")[0]
+    bad = tmp_path / "fit_search.toml"
+    bad.write_text(head + sep + tail.replace(x_line, x_line.replace(
+        first, repr(float(first) + 1e-3), 1), 1))
+    with pytest.raises(pf.FitError, match="physics-search"):
+        pfits.stored_fits(path=bad)

@@ -59,7 +59,7 @@ __all__ = ["PARAMETERS", "FitError", "Assignment", "FitResult", "JointFit", "Sea
            "read_constants", "labelled_assignment", "all_assignments", "eq_row_coefficients",
            "eq_row_feasibility", "printed_resolution", "rank_test", "thevenin", "state_point",
            "plant_with", "regenerate", "residuals", "entry_table", "starting_points", "fit",
-           "fit_joint", "search_assignments"]
+           "fit_joint", "fit_at", "fit_joint_at", "search_assignments"]
 
 OUR_INPUTS = UPFC_INPUTS + ("PSS",)
 PARAMETERS = ("P", "Vt", "Q", "mE", "deltaE", "mB", "deltaB", "Vdc", "Vb",
@@ -618,6 +618,9 @@ class FitResult:
         Index of the starting point that won.
     success : bool
         The optimizer's own convergence flag.
+    x : tuple
+        The solution vector of the least-squares problem it came from (a joint fit: of all
+        its targets); :func:`fit_at` and :func:`fit_joint_at` rebuild the fit from it.
     """
 
     name: str
@@ -634,6 +637,7 @@ class FitResult:
     rms_rel: float
     start: int
     success: bool
+    x: tuple = ()
 
     def label(self):
         """The assignment in ``printed->ours`` form."""
@@ -656,13 +660,15 @@ class JointFit:
     cost: float
     max_rel: float
     median_rel: float
+    x: tuple = ()
 
 
 def _wrap(a):
     return math.atan2(math.sin(a), math.cos(a))
 
 
-def _result(target, name, free, values, plant, op, A, B, assignment, constants, start, ok):
+def _result(target, name, free, values, plant, op, A, B, assignment, constants, start, ok,
+            x=()):
     table = entry_table(target, A, B)
     err = table.loc[table["kind"] == "fitted", "rel_err"].abs().to_numpy()
     params = {"xd": plant.machine.xd, "xd1": plant.machine.xd1, "xq": plant.machine.xq,
@@ -680,7 +686,8 @@ def _result(target, name, free, values, plant, op, A, B, assignment, constants, 
     return FitResult(name, params, tuple(free), plant, op, A, B, table, assignment,
                      float(err.max()) if err.size else 0.0,
                      float(np.median(err)) if err.size else 0.0,
-                     float(np.sqrt(np.mean(err ** 2))) if err.size else 0.0, start, ok)
+                     float(np.sqrt(np.mean(err ** 2))) if err.size else 0.0, start, ok,
+                     tuple(float(v) for v in x))
 
 
 # -- fitting ---------------------------------------------------------------------------------
@@ -741,11 +748,49 @@ def fit_joint(targets, base, shared, local, *, points=None, assignments=None, st
                   for t, p, a in zip(targets, points, assignments)]
     cost, s, sol, guesses = _best_start(problem, per_target, starts, bounds, tol, max_nfev)
     problem.guesses = guesses
-    results = _joint_results(problem, free, sol.x, s, bool(sol.success))
+    return _joint_fit(problem, free, shared, local, sol.x, s, bool(sol.success), cost)
+
+
+def _joint_fit(problem, free, shared, local, x, start, ok, cost):
+    results = _joint_results(problem, free, x, start, ok)
     err = np.concatenate([r.table.loc[r.table["kind"] == "fitted", "rel_err"].abs()
                           .to_numpy() for r in results])
     return JointFit(tuple(results), shared, local, cost, float(err.max()),
-                    float(np.median(err)))
+                    float(np.median(err)), tuple(float(v) for v in x))
+
+
+def fit_joint_at(targets, base, shared, local, x, *, points=None, assignments=None, start=0,
+                 success=True):
+    """The :class:`JointFit` of :func:`fit_joint` at a stored solution ``x`` (its
+    ``JointFit.x``), without solving: the same plants, models and errors (the cost is
+    recomputed). ``start`` and ``success`` are carried over as stored."""
+    targets = list(targets)
+    shared, local = tuple(shared), tuple(local)
+    _check_free(shared + local)
+    points = list(points) if points is not None else [{"P": 0.8, "Vt": 1.0}] * len(targets)
+    assignments = list(assignments) if assignments is not None else \
+        [labelled_assignment(t) for t in targets]
+    free = shared + local
+    problem = _JointProblem(targets, base, shared, free, points, assignments)
+    if any(m[0] == "solve" for m in problem.modes):
+        raise FitError("fit_joint_at: only fits with the operating point free (P and Vt or "
+                       "Q: no operating-point solve, whose warm start is not stored)")
+    x = np.asarray(x, dtype=float)
+    if x.shape != (len(problem.names),):
+        raise FitError(f"fit_joint_at: x has {x.size} values, the problem {len(problem.names)}")
+    f = problem.residuals(x)
+    return _joint_fit(problem, free, shared, local, x, start, success, float(f @ f))
+
+
+def fit_at(target, base, free, x, *, point=None, assignment=None, start=0, success=True):
+    """:func:`fit` at a stored solution ``x`` (its ``FitResult.x``; see :func:`fit_joint_at`)."""
+    point = dict(point) if point is not None else {"P": 0.8, "Vt": 1.0}
+    free = tuple(free)
+    shared = tuple(n for n in free if n not in ("P", "Vt", "Q"))
+    local = tuple(n for n in free if n in ("P", "Vt", "Q"))
+    return fit_joint_at([target], base, shared, local, x, points=[point],
+                        assignments=[assignment or labelled_assignment(target)],
+                        start=start, success=success).results[0]
 
 
 class _JointProblem:
@@ -852,7 +897,7 @@ def _joint_results(problem, free, x, start, ok):
             raise FitError(f"{target.name}: the fitted plant has no operating point")
         plant, op, A, B = ev
         results.append(_result(target, target.name, free, values, plant, op, A, B,
-                               problem.assignments[k], problem.constants[k], start, ok))
+                               problem.assignments[k], problem.constants[k], start, ok, x))
     return results
 
 

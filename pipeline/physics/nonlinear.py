@@ -296,6 +296,13 @@ def simulate(plant, op, law, fault, t_end, step=1e-3, fast_rate=None, compiled=T
 
 def _compiled(plant, op, law, fault, which, healthy, faulted, n, step, n_sub):
     from pipeline.physics import nonlinear_kernel as kern
+    return kern.run(*_kernel_args(plant, op, law, fault, which, healthy, faulted, n, step,
+                                  n_sub))
+
+
+def _kernel_args(plant, op, law, fault, which, healthy, faulted, n, step, n_sub):
+    """The arguments of :func:`pipeline.physics.nonlinear_kernel.run`."""
+    from pipeline.physics import nonlinear_kernel as kern
     m = len(which)
     gains = np.zeros((2, m, 4))
     low, high = np.full(m, -math.inf), np.full(m, math.inf)
@@ -313,11 +320,67 @@ def _compiled(plant, op, law, fault, which, healthy, faulted, n, step, n_sub):
     rows_f = kern.current_rows(faulted) if faulted is not None else np.zeros((2, 8))
     kind = {"E": 1, "terminal": 2}[fault.bus]
     k_on, k_off = fault.samples(step)
-    return kern.run(kern.parameters(plant, op), kern.current_rows(healthy), rows_f, kind,
-                    k_on, k_off, op.x.astype(float),
-                    op.u.astype(float), gains, S, has_S, band, hyst, dwell,
-                    AT_OPERATING_POINT ** 2, np.array(which, dtype=np.int64),
-                    low, high, n, step, n_sub)
+    return (kern.parameters(plant, op), kern.current_rows(healthy), rows_f, kind,
+            k_on, k_off, op.x.astype(float),
+            op.u.astype(float), gains, S, has_S, band, hyst, dwell,
+            AT_OPERATING_POINT ** 2, np.array(which, dtype=np.int64),
+            low, high, n, step, n_sub)
+
+
+class _ClearingRuns:
+    """The runs of :func:`critical_clearing_time`, each continued from the stored fault-on
+    motion: the pre-fault and fault-on samples are the same for every clearing time, so one
+    run with the fault on for the longest duration tried gives them all, and a run with
+    the fault cleared after ``k`` samples starts at sample ``k_on + k`` of it, with the
+    controller's mode and last change of mode there. A run stops at the first sample past
+    :data:`POLE_SLIP` (unstable by :data:`RETURN_CRITERION` whatever follows). The samples
+    are those :func:`simulate` gives (same arithmetic, same order: the tests compare them)."""
+
+    def __init__(self, plant, op, law, t_on, top, bus, x_f, step, fast):
+        from pipeline.physics import nonlinear_kernel as kern
+        self.kern, self.plant, self.op, self.law = kern, plant, op, law
+        self.t_on, self.bus, self.x_f, self.step = t_on, bus, x_f, step
+        self.healthy = physics.network_inverse(plant)
+        self.faulted = physics.network_inverse(plant, x_f) if bus == "E" else None
+        self.which = _split_inputs(law, op.u) if law else []
+        self.n_sub = max(1, math.ceil(step * fast / RK_STABILITY))
+        fault = Fault(t_on, top * step, bus, x_f)
+        self.k_on, k_off = fault.samples(step)
+        self.X, self.sig, self.DU = kern.run(*self._args(fault, k_off))
+        dd = np.abs(self.X[:, 0] - op.x[0])
+        slipped = ~(dd < POLE_SLIP)
+        self.first_slip = int(np.argmax(slipped)) if slipped.any() else self.X.shape[0]
+        changed = self.sig[:k_off] != np.r_[1, self.sig[:k_off - 1]]
+        self.changes = np.flatnonzero(changed) if law is not None and law.S is not None \
+            else np.zeros(0, dtype=int)
+
+    def _args(self, fault, n):
+        return _kernel_args(self.plant, self.op, self.law, fault, self.which, self.healthy,
+                            self.faulted, n, self.step, self.n_sub)
+
+    def stable(self, k, horizon):
+        """Whether the run with the fault cleared after ``k`` samples is stable over
+        ``horizon`` s (:meth:`NonlinearRun.stable`)."""
+        fault = Fault(self.t_on, k * self.step, self.bus, self.x_f)
+        k_s = fault.samples(self.step)[1]
+        if self.first_slip <= k_s:
+            return False                 # slipped a pole while the fault was on
+        n = int(round(horizon / self.step))
+        m = len(self.which)
+        X = np.empty((n + 1, 4))
+        sig = np.ones(n + 1, dtype=np.int64)
+        DU = np.zeros((n + 1, m))
+        X[:k_s + 1], sig[:k_s], DU[:k_s] = self.X[:k_s + 1], self.sig[:k_s], self.DU[:k_s]
+        before = self.changes[self.changes < k_s]
+        previous = int(self.sig[k_s - 1])        # 1 throughout without a switching matrix
+        last = int(before[-1]) if before.size else -1000000000
+        filled = self.kern.run_from(*self._args(fault, n), X, sig, DU, k_s, previous, last,
+                                    POLE_SLIP)
+        if filled < n + 1:
+            return False                 # a pole slip: unstable whatever follows
+        t = np.arange(n + 1) * self.step
+        return NonlinearRun(t, X, sig, DU, self.op, fault, self.step, self.n_sub,
+                            tuple(self.which)).stable()
 
 
 def _fastest_rate(plant, op, law, which):
@@ -416,20 +479,22 @@ def critical_clearing_time(plant, op, law, t_end=5.0, bus="E", t_on=0.1, upper=1
         return ClearingTime(math.nan, t_end, "no stable equilibrium", None, worst)
     fast = _fastest_rate(plant, op, law, _split_inputs(law, op.u) if law else [])
 
-    def run(k, horizon=t_end):
-        return simulate(plant, op, law, Fault(t_on, k * step, bus, x_f), horizon, step, fast)
-
     top, res = int(round(upper / step)), max(1, int(round(resolution / step)))
-    if run(top).stable():
+    runs = _ClearingRuns(plant, op, law, t_on, top, bus, x_f, step, fast)
+
+    def stable(k, horizon=t_end):
+        return runs.stable(k, horizon)
+
+    if stable(top):
         lo, status = top, "stable at upper"
-    elif not run(1).stable():
+    elif not stable(1):
         return ClearingTime(0.0, t_end, "unstable at shortest", None, worst)
     else:
         lo, hi, status = 1, top, "bracketed"
         while hi - lo > res:
             mid = (lo + hi) // 2
-            lo, hi = (mid, hi) if run(mid).stable() else (lo, mid)
-    confirmed = run(lo, 2.0 * t_end).stable() if confirm else None
+            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    confirmed = stable(lo, 2.0 * t_end) if confirm else None
     return ClearingTime(lo * step, t_end, status, confirmed, worst)
 
 

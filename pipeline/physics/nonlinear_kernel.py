@@ -62,13 +62,28 @@ def run(p, rows_healthy, rows_fault, fault_kind, k_on, k_off, x_op, u_op, gains,
     X = np.empty((n + 1, 4))
     sig = np.ones(n + 1, dtype=np.int64)
     DU = np.zeros((n + 1, m))
-    x = x_op.copy()
-    X[0] = x
+    X[0] = x_op
+    run_from(p, rows_healthy, rows_fault, fault_kind, k_on, k_off, x_op, u_op, gains, S,
+             has_S, band, hyst, dwell, at_point, which, low, high, n, step, n_sub,
+             X, sig, DU, 0, 1, -1000000000, -1.0)
+    return X, sig, DU
+
+
+@njit(cache=_CACHE)
+def run_from(p, rows_healthy, rows_fault, fault_kind, k_on, k_off, x_op, u_op, gains, S,
+             has_S, band, hyst, dwell, at_point, which, low, high, n, step, n_sub,
+             X, sig, DU, k_start, previous, last, slip):
+    """:func:`run` continued from sample ``k_start`` into the arrays ``X``, ``sig``, ``DU``
+    (``X[k_start]`` the state there, ``previous`` and ``last`` the controller's mode and
+    the sample of its last change of mode). With ``slip > 0`` the run stops after the
+    first sample with ``|δ − δ₀| >= slip`` (or a non-finite angle). Returns the number of
+    samples of ``X`` filled (``n + 1`` when the run reached the horizon)."""
+    m = which.size
+    x = X[k_start].copy()
     h = step / n_sub
     k1, k2, k3, k4 = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
     y, dx, u, du = np.empty(4), np.empty(4), np.empty(4), np.empty(m)
-    previous, last = 1, -1000000000
-    for k in range(n):
+    for k in range(k_start, n):
         for i in range(4):
             dx[i] = x[i] - x_op[i]
         mode = 1
@@ -119,10 +134,12 @@ def run(p, rows_healthy, rows_fault, fault_kind, k_on, k_off, x_op, u_op, gains,
         sig[k] = mode
         for i in range(m):
             DU[k, i] = du[i]
+        if slip > 0.0 and not abs(x[0] - x_op[0]) < slip:
+            return k + 2
     sig[n] = sig[n - 1]
     for i in range(m):
         DU[n, i] = DU[n - 1, i]
-    return X, sig, DU
+    return n + 1
 
 
 def parameters(plant, op):
