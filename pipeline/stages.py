@@ -50,7 +50,7 @@ def _chapter(name):
 
 
 CHAPTERS = ("chapter4", "chapter5", "chapter6", "chapter7")
-# Longest first, so the two slots finish together (measured: physics ~60 s, chapter6 ~8 s).
+# Longest first, so the two slots finish together (measured: physics ~20 s, chapter6 ~8 s).
 STAGES = (
     Stage("physics", ("physics",), ROOT / "reports/physics/report.html",
           (ROOT / "chapters/physics.py", ROOT / "data/physics/plants.toml",

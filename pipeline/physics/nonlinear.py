@@ -551,19 +551,22 @@ def dc_link_power(plant, run):
     faulted = physics.network_inverse(plant, run.fault.x_f)
     k_on, k_off = run.fault.samples(run.step)
     half = plant.upfc.Vdc / 2.0
-    out = np.empty(run.t.size)
-    for k in range(run.t.size):
-        u = run.op.u.astype(float).copy()
-        for j, idx in enumerate(run.which):
-            if idx != 4:
-                u[idx] += run.du[k, j]
-        x = run.x[k]
-        N_inv = faulted if k_on <= k < k_off else healthy
-        z = N_inv @ physics._sources(plant, x[0], x[2], u)
-        vEt = u[0] * half * np.array([math.cos(u[1]), math.sin(u[1])])
-        vBt = u[2] * half * np.array([math.cos(u[3]), math.sin(u[3])])
-        out[k] = vEt @ z[2:4] + vBt @ z[4:6]
-    return out
+    u = np.tile(run.op.u.astype(float), (run.t.size, 1))      # every sample at once
+    for j, idx in enumerate(run.which):
+        if idx != 4:
+            u[:, idx] += run.du[:, j]
+    delta, Eq = run.x[:, 0], run.x[:, 2]
+    r = np.zeros((run.t.size, 8))                               # physics._sources, per row
+    r[:, 1] = -Eq
+    r[:, 2], r[:, 3] = u[:, 0] * half * np.cos(u[:, 1]), u[:, 0] * half * np.sin(u[:, 1])
+    r[:, 4], r[:, 5] = u[:, 2] * half * np.cos(u[:, 3]), u[:, 2] * half * np.sin(u[:, 3])
+    r[:, 4] += plant.network.Vb * np.sin(delta)
+    r[:, 5] += plant.network.Vb * np.cos(delta)
+    z = r @ healthy.T
+    on = slice(min(k_on, run.t.size), min(k_off, run.t.size))
+    z[on] = r[on] @ faulted.T
+    vBt_d, vBt_q = u[:, 2] * half * np.cos(u[:, 3]), u[:, 2] * half * np.sin(u[:, 3])
+    return r[:, 2] * z[:, 2] + r[:, 3] * z[:, 3] + vBt_d * z[:, 4] + vBt_q * z[:, 5]
 
 
 @dataclass
