@@ -34,11 +34,12 @@ def test_a_loop_that_never_switches_gives_the_gramian_cost(ch6_loop, ch6_models,
     A1, A2 = ch6_loop("light", "mB"), ch6_loop("normal", "mB")
     C = ch6_models["light"].output_row("d_delta")
     cfg = bl.Config(method, 1e-12, atol_scale=1e-3)
+    T = 2.0 if method == "Radau" else 10.0    # implicit at rtol 1e-12: 20 s over 10 s
     # S = −I: g = −|x|² < 0 everywhere, mode 1 for ever; S = +I: mode 2 for ever
     for S, A in ((-np.eye(4), A1), (np.eye(4), A2)):
-        run = bl.simulate(A1, A2, S, C, E1, 10.0, cfg)
+        run = bl.simulate(A1, A2, S, C, E1, T, cfg)
         assert run.n_switches == 0
-        assert run.J == pytest.approx(gramian_cost(A, C, E1, 10.0), rel=1e-9)
+        assert run.J == pytest.approx(gramian_cost(A, C, E1, T), rel=1e-9)
 
 
 @pytest.mark.parametrize("events", ["quadratic", "factors"])
