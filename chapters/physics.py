@@ -38,7 +38,6 @@ from pipeline.replication import compare
 from pipeline.replication.compare import Ledger, scoreboard
 from pipeline.io.model_file import load_models, models_toml
 from pipeline.runtime.outputs import OutputDir
-from pipeline.runtime.parallel import in_parallel
 from pipeline.study import Lqr, Place, design_loop
 from pipeline.control.switching import santarelli_matrix, santarelli_vectors, switching_matrix
 
@@ -222,12 +221,19 @@ def laws(sc, inp):
             "switched": nonlinear.FeedbackLaw((ka, kb), (inp,), S[(sc, inp)], lim)}
 
 
+def each(fn, arg_tuples):
+    """``[fn(*a) for a in arg_tuples]`` in this process: a fault response costs about 50 ms,
+    less than a worker's start with its compiled kernels (measured: 10 s CPU of the stage
+    with workers, see README)."""
+    return [fn(*a) for a in arg_tuples]
+
+
 cases = [(sc, inp, name) for sc in SCENARIOS for inp in INPUTS for name in laws(sc, inp)]
-responses = dict(zip(cases, in_parallel(nonlinear.fault_response, [
+responses = dict(zip(cases, each(nonlinear.fault_response, [
     (plants[SCENARIOS[sc][0]], ops[SCENARIOS[sc][0]], laws(sc, inp)[name], FAULT, T_END,
      STEP, OUTPUT) for sc, inp, name in cases])))
 switched_cases = [(sc, inp) for sc in SCENARIOS for inp in INPUTS]
-dwelled = dict(zip(switched_cases, in_parallel(nonlinear.fault_response, [
+dwelled = dict(zip(switched_cases, each(nonlinear.fault_response, [
     (plants[SCENARIOS[sc][0]], ops[SCENARIOS[sc][0]],
      replace(laws(sc, inp)["switched"], dwell=DWELL), FAULT, T_END, STEP, OUTPUT, 2e-3, False)
     for sc, inp in switched_cases])))
@@ -297,7 +303,7 @@ COORD_LIMITS = {"PSS": (-0.1, 0.1), "deltaE": LIMITS["deltaE"]}
 coord_laws = {"K1 (LQR)": nonlinear.FeedbackLaw((K1c.K,), ("PSS", "deltaE"), None, COORD_LIMITS),
               "switched K1/K2 (Alg. I)": nonlinear.FeedbackLaw(
                   (K1c.K, K2c.K), ("PSS", "deltaE"), Mc, COORD_LIMITS)}
-coord = dict(zip(coord_laws, in_parallel(nonlinear.fault_response, [
+coord = dict(zip(coord_laws, each(nonlinear.fault_response, [
     (wang, wang_op, law, FAULT, T_END, STEP, OUTPUT) for law in coord_laws.values()])))
 art.add_table("coordinated_fault", pd.DataFrame(
     [{"controller": name, **r.metrics()} for name, r in coord.items()]),
