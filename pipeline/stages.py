@@ -50,10 +50,11 @@ def _chapter(name):
 
 
 CHAPTERS = ("chapter4", "chapter5", "chapter6", "chapter7")
-# Longest first, so the two slots finish together (measured: physics ~60 s, chapter6 ~8 s).
+# Longest first, so the two slots finish together (measured: physics ~20 s, chapter6 ~8 s).
 STAGES = (
     Stage("physics", ("physics",), ROOT / "reports/physics/report.html",
           (ROOT / "chapters/physics.py", ROOT / "data/physics/plants.toml",
+           ROOT / "data/physics/fit_search.toml",
            ROOT / "data/models/chapter4.toml", ROOT / "data/models/chapter6.toml")),
     *(_chapter(c) for c in ("chapter6", "chapter5", "chapter4", "chapter7")),
     Stage("study two_points", ("study", "data/studies/two_points.toml"),
