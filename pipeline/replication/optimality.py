@@ -8,13 +8,25 @@ horizon and over [0, ∞)), the best of them, and the certified gaps (J − boun
 """
 from __future__ import annotations
 
+import os
+
 import pandas as pd
 
 from pipeline.control.optimality import gap_row
 from pipeline.runtime.parallel import in_parallel
 
 __all__ = ["gap_table", "summary_sentence", "gap_summary", "add_optimality_section", "COLUMNS",
-           "n_loop_table"]
+           "n_loop_table", "thorough", "convergence_table", "gap_tables",
+           "figure_series"]
+
+THOROUGH_ENV = "PIPELINE_OPTIMALITY"     # = "thorough": the heavier searches (make optimality)
+
+
+def thorough():
+    """True when the heavier searches are asked for (``PIPELINE_OPTIMALITY=thorough``, as
+    ``make optimality`` sets it): the timed open-loop schedules and 22 γ for
+    Lyapunov–Metzler (about 1 s more per row)."""
+    return os.environ.get(THOROUGH_ENV, "") == "thorough"
 
 
 COLUMNS = {
@@ -30,12 +42,18 @@ COLUMNS = {
     "LM_gamma": "Lyapunov–Metzler γ",
     "LM_guaranteed": "Lyapunov–Metzler guaranteed J∞",
     "LM_J_inf": "J∞ Lyapunov–Metzler",
+    "DP_value": "DP value V(x0) (value iteration)",
+    "DP_J_horizon": "J_T DP law",
+    "DP_J_inf": "J∞ DP law",
+    "DP_steps": "DP steps",
     "timed_J_inf": "J∞ best timed schedule (≤ 3 switches, open loop)",
     "timed_schedule": "timed schedule",
     "best": "best law",
     "best_J_inf": "J∞ best",
+    "found_by": "law found by",
     "gap_II": "gap Algorithm II",
     "gap_I": "gap Algorithm I",
+    "gap_DP": "gap DP law",
     "gap_best": "gap best",
     "backoff": "back-off δ",
     "bound_solver": "SDP value (before certification)",
@@ -43,24 +61,49 @@ COLUMNS = {
 }
 
 
-TEXT = ("best", "note", "timed_schedule")
+TEXT = ("best", "note", "timed_schedule", "found_by")
+THOROUGH_ONLY = ("timed_J_inf", "timed_schedule")
 
 
 def gap_table(cases, horizon):
+    """The gap table of :func:`gap_tables` alone."""
+    return gap_tables(cases, horizon)[0]
+
+
+def gap_tables(cases, horizon):
     """``cases``: a list of ``(labels, A1, A2, C, x0)``, optionally followed by M, Algorithm
     I's matrix where the thesis uses it (or None), and the case's own horizon (labels: a dict
-    of the row's key columns); returns the gap table, one row per case, in order. The
-    Algorithm I columns appear only when some case has M."""
+    of the row's key columns); returns the gap table, one row per case, in order, and the
+    DP law's convergence table (:func:`convergence_table`). The Algorithm I columns appear
+    only when some case has M."""
+    full = thorough()
     args = [(c[1], c[2], c[3], c[4], c[6] if len(c) > 6 else horizon, True,
-             c[5] if len(c) > 5 else None) for c in cases]
+             c[5] if len(c) > 5 else None, full) for c in cases]
+    import cvxpy  # noqa: F401  (imported once here, not again in every forked worker)
     rows = in_parallel(gap_row, args, what="optimality gaps")
     with_I = any(len(c) > 5 and c[5] is not None for c in cases)
-    keys = [k for k in COLUMNS if with_I or k not in ("I_J_horizon", "I_J_inf", "gap_I")]
+    keys = [k for k in COLUMNS if (with_I or k not in ("I_J_horizon", "I_J_inf", "gap_I"))
+            and (full or k not in THOROUGH_ONLY)]
     out = []
     for (labels, *_), row in zip(cases, rows):
         out.append({**labels, **{COLUMNS[k]: (row[k] if k in TEXT else
                                               float(row.get(k, float("nan"))))
                                  for k in keys}})
+    return pd.DataFrame(out), convergence_table(cases, rows)
+
+
+CONVERGENCE_COLUMNS = ("step", "quadratics", "new quadratics", "residual")
+
+
+def convergence_table(cases, rows):
+    """The value iteration's convergence per row: quadratics kept and the residual
+    ``max (V_{k−1} − V_k)/V_k`` over the directions at each step (0 at the last: nothing
+    lowered V any more)."""
+    out = []
+    for (labels, *_), row in zip(cases, rows):
+        for r in row.get("DP_residuals", []):
+            out.append({**labels, "step": r["step"], "quadratics": r["quadratics"],
+                        "new quadratics": r["new"], "residual": r["residual"]})
     return pd.DataFrame(out)
 
 
@@ -110,6 +153,7 @@ def gap_summary(df):
 
 def _law_name(key):
     return {"II": "Algorithm II", "I": "Algorithm I", "min": "min-switching", "LM": "Lyapunov–Metzler",
+            "DP": "the DP law",
             "loop1": "A1 alone", "loop2": "A2 alone",
             "timed": "a timed open-loop schedule"}.get(key, key)
 
@@ -119,24 +163,68 @@ def _key(row):
     return ", ".join(f"{c} {row[c]}" for c in keys)
 
 
-def add_optimality_section(art, cases, horizon, what="experiments"):
-    """Compute the gap table, add it as ``tables/optimality.csv`` and the summary to the
-    report; returns the table."""
-    df = gap_table(cases, horizon)
-    art.report.text("For each switched experiment: a certified lower bound on J over [0, ∞) "
-                    "for every switching signal between the same two loops (the best x₀ᵀPx₀ "
-                    "with AᵢᵀP + PAᵢ + CᵀC ⪰ 0 for both loops, an SDP solved by Clarabel and "
-                    "certified in floating point), each loop alone, Algorithm II, "
-                    "min-switching (σ = argmin xᵀPᵢx) and the Lyapunov–Metzler law (Geromel "
-                    "& Colaneri; γ by line search), J over the thesis's horizon "
-                    f"(T = {horizon:g} s unless the row says) and over [0, ∞) (the tail bracketed by each law's "
-                    "Lyapunov value), and the gap (J∞ − bound)/bound. Made by "
-                    "`pipeline.control.optimality`.")
+def add_optimality_section(art, cases, horizon, what="experiments", name="optimality"):
+    """Compute the gap table, add it as ``tables/optimality.csv`` with the value iteration's
+    convergence (``tables/optimality_dp_convergence.csv``), the figure of J per law against
+    the bound and the summary to the report; returns the table."""
+    df, conv = gap_tables(cases, horizon)
+    full = thorough()
+    art.report.text(
+        "For each switched experiment: a certified lower bound on J over [0, ∞) for every "
+        "switching signal between the same two loops (the best x₀ᵀPx₀ with AᵢᵀP + PAᵢ + "
+        "CᵀC ⪰ 0 for both loops, a quadratic certificate: an SDP solved by Clarabel and "
+        "certified in floating point), each loop alone, Algorithm II, min-switching (σ = "
+        "argmin xᵀPᵢx), the Lyapunov–Metzler law (Geromel & Colaneri; γ by line search over "
+        f"{'22' if full else '7'} values from {'1e-3' if full else '1e-2'} to 1e4, and 0) "
+        "and the DP law (value iteration over a minimum of quadratics on the unit sphere, "
+        "exact mode propagation, switching on a 10 ms grid, the modes being the two loops "
+        + ("and their Filippov combinations γ = ¼, ½, ¾" if full else "and their Filippov "
+           "midpoint") + " — the limit of fast switching; its V(x₀) is an "
+        "achievable cost and its own motion is simulated exactly; convergence per step in "
+        f"`tables/{name}_dp_convergence.csv`), J over the thesis's horizon "
+        f"(T = {horizon:g} s unless the row says) and over [0, ∞) (the tail bracketed by each "
+        "law's Lyapunov value), and the gap (J∞ − bound)/bound. "
+        + ("The best timed open-loop schedule (≤ 3 switches, Nelder–Mead) is included "
+           "(`make optimality`)." if full else
+           "The heavier searches (the best timed open-loop schedule with ≤ 3 switches, 22 γ "
+           "for Lyapunov–Metzler) run with `make optimality`, about 1 s more per row; the "
+           "'best' here is the best of the laws above.")
+        + " Made by `pipeline.control.optimality`.")
     art.report.text(summary_sentence(df, what))
-    art.add_table("optimality", df, "How far from optimal: certified lower bound, each loop, "
-                  "Algorithm II, min-switching, Lyapunov–Metzler; gap = (J∞ − bound)/bound",
-                  "pipeline.control.optimality.gap_row")
+    labels, series = figure_series(df)
+    from pipeline.present.optimality_figure import laws_against_bound
+    art.add_figure(name, laws_against_bound, (labels, series,
+                                               f"J∞ per law against the certified bound ({what})"),
+                   "J∞ per law divided by the certified lower bound (1: the bound; J* lies "
+                   "between it and the lowest marker)", "pipeline.present.optimality_figure")
+    art.add_table(name, df, "How far from optimal: certified lower bound, each loop, "
+                  "Algorithm II, min-switching, Lyapunov–Metzler, the DP law; gap = (J∞ − "
+                  "bound)/bound", "pipeline.control.optimality.gap_row")
+    if len(conv):
+        art.add_csv(f"tables/{name}_dp_convergence.csv", conv)
+        keys = [c for c in conv.columns if c not in CONVERGENCE_COLUMNS]
+        slowest = conv.groupby(keys, sort=False)["step"].transform("max") == conv["step"].max()
+        art.add_table(f"{name}_dp_convergence_slowest", conv[slowest].reset_index(drop=True),
+                      "The DP law's value iteration on its slowest row: quadratics kept and "
+                      "the residual max (V_{k−1} − V_k)/V_k over the directions per step (every "
+                      f"row: tables/{name}_dp_convergence.csv)",
+                      "pipeline.control.optimality.value_iteration.dp_law", fold=True)
     return df
+
+
+def figure_series(df):
+    """Case labels and J∞ / bound per law, for :func:`laws_against_bound`."""
+    keys = [c for c in df.columns if c not in COLUMNS.values()]
+    labels = [" ".join(str(r[c]) for c in keys if c != "T") for _, r in df.iterrows()]
+    bound = df[COLUMNS["bound"]]
+    cols = {"Algorithm II": "II_J_inf", "Algorithm I": "I_J_inf", "min-switching": "min_J_inf",
+            "Lyapunov–Metzler": "LM_J_inf", "DP law": "DP_J_inf",
+            "best timed schedule": "timed_J_inf"}
+    series = {law: [float(v) for v in df[COLUMNS[k]] / bound] for law, k in cols.items()
+              if COLUMNS[k] in df.columns}
+    better = df[[COLUMNS["loop1_J_inf"], COLUMNS["loop2_J_inf"]]].min(axis=1) / bound
+    series["better loop alone"] = [float(v) for v in better]
+    return labels, series
 
 
 def _n_loop_row(As, C, x0, horizon, h):

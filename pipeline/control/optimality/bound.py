@@ -100,13 +100,14 @@ def _scaled(As, C):
     return D, Az, Cz
 
 
-def _solve(Az, Cz, z0=None, solver=SOLVER, margin=MARGIN):
+def _solve(Az, Cz, z0=None, solver=SOLVER, margin=MARGIN, scs=True):
     """The normalised SDP: ``max ẑ₀ᵀP̂ẑ₀`` with ``L̂ᵢ ⪰ margin·I`` (or, without z0, the
     Chebyshev centre ``max t: L̂ᵢ ⪰ tI, −R·I ⪯ P̂ ⪯ R·I``, R = ``CENTRE_RADIUS``); returns
     ``P̃`` (z coordinates) and the status. The time scale a divides every Aᵢ: ``max ‖Aᵢ‖``
     first; where the solver fails or is inaccurate (stiff loops: ch. 4's −1e4 eigenvalue
     leaves the slow part at 1e-4 of the scale), its square root, twice that, its fourth
-    root, 1; SCS last."""
+    root, 1; SCS last (``scs``: about 2 s on a stiff loop, where it rarely reaches
+    "optimal")."""
     import cvxpy as cp
     n = Az[0].shape[0]
     top = max(np.linalg.norm(A, 2) for A in Az)
@@ -114,7 +115,7 @@ def _solve(Az, Cz, z0=None, solver=SOLVER, margin=MARGIN):
     q = max(np.linalg.norm(CtC, 2), 1e-300)
     status, fallback = "not solved", None
     scales = (top, np.sqrt(top), 2 * np.sqrt(top), top ** 0.25, 1.0)
-    for a, name in [*((a, solver) for a in scales), (top, "SCS")]:
+    for a, name in [*((a, solver) for a in scales), *([(top, "SCS")] if scs else [])]:
         P = cp.Variable((n, n), symmetric=True)
         Ls = [(A / a).T @ P + P @ (A / a) + CtC / q for A in Az]
         if z0 is None:
@@ -143,7 +144,7 @@ def _solve(Az, Cz, z0=None, solver=SOLVER, margin=MARGIN):
     return fallback or (None, status)
 
 
-def lower_bound(As, C, x0, solver=SOLVER, strict=True):
+def lower_bound(As, C, x0, solver=SOLVER, strict=True, scs=True):
     """The certified best quadratic lower bound on ``J(x₀, σ)`` over all switching σ.
 
     Parameters
@@ -153,6 +154,9 @@ def lower_bound(As, C, x0, solver=SOLVER, strict=True):
     C : (p, n) array
         Output; ``J = ∫₀^∞ yᵀy dt``.
     x0 : (n,) array
+    scs : bool
+        Try SCS when Clarabel gives no optimal answer at any time scale (slow; the answer
+        is certified or rejected like any other).
     strict : bool
         Raise :class:`SwitchingError` when no P passes the check (default); otherwise return
         a Bound with ``value`` NaN and the solver's value.
@@ -170,7 +174,7 @@ def lower_bound(As, C, x0, solver=SOLVER, strict=True):
     z0 = np.asarray(x0, float) / D
     best, P0, solver_value = None, None, None
     for margin in MARGINS:          # a larger interior margin when the check fails
-        Pz, status = _solve(Az, Cz, z0, solver, margin)
+        Pz, status = _solve(Az, Cz, z0, solver, margin, scs)
         if Pz is None:
             continue
         solver_value = float(z0 @ Pz @ z0) if solver_value is None else solver_value
@@ -178,7 +182,7 @@ def lower_bound(As, C, x0, solver=SOLVER, strict=True):
         slack = min(_lmi_slack(A, P, Cz) for A in Az)
         if slack < 0:
             if P0 is None:
-                P0, status0 = _solve(Az, Cz, None, solver)
+                P0, status0 = _solve(Az, Cz, None, solver, scs=scs)
                 if P0 is None or min(_lmi_slack(A, P0, Cz) for A in Az) < 0:
                     P0 = False
             if P0 is False:

@@ -39,19 +39,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.control.accuracy import Accuracy
 from pipeline.control.optimality.bound import cost_matrix
+from pipeline.control.simulate import SLIDING, ModePiece, Run, output_energy_matrix
 from pipeline.errors import SwitchingError
 
 __all__ = ["DPLaw", "dp_law", "dp_run", "DPRun", "sphere_directions", "H_STEP", "DIRECTIONS",
-           "SEED"]
+           "SEED", "relaxed_modes", "dp_infinite"]
 
 H_STEP = 0.01          # s, the switching step h (the law's time resolution)
 DOUBLINGS = 10         # stretches h, 2h, …, 2¹⁰h (≈ 10 s at h = 10 ms)
-DIRECTIONS = 48        # directions per state on the sphere (n = 2: 96 angles over π)
+DIRECTIONS = 12        # directions per state on the sphere (n = 2: 48 angles over π)
 SEED = 20              # the seed of the directions for n ≥ 3 (recorded in the law)
+EXACT_ESTIMATE = 1e-13  # J of a stretch by Van Loan's exponential: rounding only
 TOL = 1e-9             # relative improvement that keeps a new quadratic
 MAX_STEPS = 400        # value-iteration steps, at most
 MAX_QUADRATICS = 20000 # a runaway store is an error, not a hang
+MOTION_POINTS = 16     # directions along each mode's motion from x₀
+RELAXED = (0.5,)       # Filippov combinations among the modes (the limit of fast switching)
 
 
 @dataclass
@@ -70,6 +75,7 @@ class DPLaw:
     residuals: list
     n_directions: int
     seed: int
+    mode_info: list         # per mode (a, b, γ): the loop a (γ = 0) or (1 − γ)A_a + γA_b
     _prop: dict = field(default_factory=dict, repr=False)
 
     def value(self, x):
@@ -87,8 +93,10 @@ class DPLaw:
         return bool(self.residuals) and self.residuals[-1]["new"] == 0
 
     def describe(self):
+        gs = sorted({g for _, _, g in self.mode_info if g > 0})
+        relax = (", Filippov combinations γ = " + ", ".join(f"{g:g}" for g in gs)) if gs else ""
         return (f"value iteration over quadratics (h = {self.h * 1e3:g} ms, "
-                f"{self.n_directions} directions, {len(self.Ps)} quadratics, "
+                f"{self.n_directions} directions{relax}; {len(self.Ps)} quadratics, "
                 f"{len(self.residuals)} steps)")
 
 
@@ -116,7 +124,6 @@ def _features(X):
 
 
 def _propagators(As, Q, h, doublings):
-    from pipeline.control.simulate import output_energy_matrix
     out = {}
     for i, A in enumerate(As):
         W, Phi = output_energy_matrix(A, Q, h)
@@ -133,7 +140,7 @@ def _reference(As, Ps):
     return P + 1e-9 * np.trace(P) / P.shape[0] * np.eye(P.shape[0])
 
 
-def _motion_directions(As, Ps, x0s, horizon, count=40):
+def _motion_directions(As, Ps, x0s, horizon, count):
     """Directions along each Hurwitz loop's motion from each x₀ (where V matters)."""
     from scipy.linalg import expm
     out = []
@@ -150,8 +157,18 @@ def _motion_directions(As, Ps, x0s, horizon, count=40):
     return X / np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", X, _reference(As, Ps), X), 1e-300))[:, None]
 
 
+def relaxed_modes(As, relaxed=RELAXED):
+    """The loops followed by the Filippov combinations ``(1 − γ)A_a + γA_b`` of every pair
+    a < b and γ in ``relaxed``; returns (matrices, [(a, b, γ)] per mode, γ = 0 a loop)."""
+    modes = [(i, i, 0.0) for i in range(len(As))]
+    modes += [(a, b, float(g)) for a in range(len(As)) for b in range(a + 1, len(As))
+              for g in relaxed]
+    return [(1 - g) * As[a] + g * As[b] for a, b, g in modes], modes
+
+
 def dp_law(As, C, x0s=(), horizon=10.0, h=H_STEP, directions=None, seed=SEED, tol=TOL,
-           doublings=DOUBLINGS, max_steps=MAX_STEPS):
+           doublings=DOUBLINGS, max_steps=MAX_STEPS, relaxed=RELAXED,
+           motion_points=MOTION_POINTS):
     """Value iteration for the optimal sampled switching among the loops ``As``.
 
     Parameters
@@ -167,12 +184,17 @@ def dp_law(As, C, x0s=(), horizon=10.0, h=H_STEP, directions=None, seed=SEED, to
         The switching step (s).
     directions : int
         Directions on the sphere (default ``DIRECTIONS`` per state).
+    relaxed : sequence of float
+        The Filippov combinations γ of every pair of loops added as modes.
+    motion_points : int
+        Directions per Hurwitz mode along its motion from each x₀ over ``horizon``.
 
     Returns
     -------
     DPLaw
     """
-    As = [np.asarray(A, float) for A in As]
+    loops = [np.asarray(A, float) for A in As]
+    As, mode_info = relaxed_modes(loops, relaxed)
     C = np.atleast_2d(np.asarray(C, float))
     Q = C.T @ C
     Ps = {}
@@ -187,7 +209,7 @@ def dp_law(As, C, x0s=(), horizon=10.0, h=H_STEP, directions=None, seed=SEED, to
     count = (2 if n == 2 else 1) * DIRECTIONS * n if directions is None else directions
     X = sphere_directions(_reference(As, Ps), count, seed)
     if len(x0s):
-        X = np.vstack([X, _motion_directions(As, Ps, x0s, horizon)])
+        X = np.vstack([X, _motion_directions(As, Ps, x0s, horizon, motion_points)])
     F, iu = _features(X)
     prop = _propagators(As, Q, h, doublings)
     store = [(P, i, np.inf, -1) for i, P in Ps.items()]
@@ -221,7 +243,18 @@ def dp_law(As, C, x0s=(), horizon=10.0, h=H_STEP, directions=None, seed=SEED, to
             raise SwitchingError(f"value iteration kept more than {MAX_QUADRATICS} quadratics")
     return DPLaw(np.array([s[0] for s in store]), np.array([s[1] for s in store]),
                  np.array([s[2] for s in store]), np.array([s[3] for s in store]), h,
-                 residuals, F.shape[0], seed, {"prop": prop, "As": As, "Q": Q, "Ps": Ps, "C": C})
+                 residuals, F.shape[0], seed, mode_info, {"prop": prop, "As": As, "Q": Q, "Ps": Ps, "C": C})
+
+
+@dataclass
+class DPPiece(ModePiece):
+    """A stretch of the value-iteration law: a loop (σ = its number) or a Filippov
+    combination of loops a, b (a sliding piece, σ = a + 1 + γ)."""
+
+    level: float = 1.0
+
+    def sigma(self, t):
+        return np.full(np.size(t), float(self.level))
 
 
 @dataclass
@@ -241,38 +274,54 @@ class DPRun:
 def dp_run(law, x0, t_end, label=""):
     """Simulate the law exactly from x₀ over [0, t_end] (each stretch ``e^{Aᵢτ}``, its cost
     ``Wᵢ(τ)``); J over [0, ∞) is exact once the law keeps a loop for ever, else J over
-    [0, t_end] plus the tail bound ``V(x(t_end))``."""
-    from pipeline.control.simulate import ModePiece, output_energy_matrix
+    [0, t_end] plus the tail bound ``V(x(t_end))``. A Filippov combination's stretch is a
+    sliding piece (σ = 1 + γ between loops 1 and 2), realised by switching fast enough."""
     As, Q, Ps, prop = law._prop["As"], law._prop["Q"], law._prop["Ps"], law._prop["prop"]
-    x, t, J, pieces, decisions = np.asarray(x0, float).copy(), 0.0, 0.0, [], 0
     C = law._prop["C"]
+    x, t, J, pieces, decisions = np.asarray(x0, float).copy(), 0.0, 0.0, [], 0
     while t < t_end * (1 - 1e-12):
         k = law.decide(x)
         decisions += 1
         i, tau = int(law.modes[k]), float(law.taus[k])
-        if not np.isfinite(tau):                    # a loop kept for ever: exact to the end
-            W, Phi = output_energy_matrix(As[i], Q, t_end - t)
-            pieces.append(ModePiece(i + 1, t, t_end, x, float(x @ W @ x), As[i]))
-            J_T = J + pieces[-1].J
-            return DPRun(J_T, J + float(x @ Ps[i] @ x), 0.0, _run(pieces, t_end, C, label),
-                         decisions, True)
-        if t + tau > t_end:
-            W, Phi = output_energy_matrix(As[i], Q, t_end - t)
+        forever = not np.isfinite(tau)
+        if forever or t + tau > t_end:
             tau = t_end - t
+            W, Phi = output_energy_matrix(As[i], Q, tau)
         else:
             W, Phi = prop[(i, int(round(np.log2(tau / law.h))))]
         cost = float(x @ W @ x)
-        if pieces and pieces[-1].kind == i + 1:        # the same mode goes on: one piece
-            p = pieces[-1]
-            pieces[-1] = ModePiece(i + 1, p.t0, t + tau, p.x0, p.J + cost, As[i])
-        else:
-            pieces.append(ModePiece(i + 1, t, t + tau, x, cost, As[i]))
+        _append(pieces, law.mode_info[i], As[i], t, t + tau, x, cost)
         J += cost
+        if forever:                                 # a loop kept for ever: exact to ∞
+            return DPRun(J, J - cost + float(x @ Ps[i] @ x), 0.0, _run(pieces, t_end, C, label),
+                         decisions, True)
         x, t = Phi @ x, t + tau
     tail = law.value(x)
     return DPRun(J, J + tail, tail, _run(pieces, t_end, C, label), decisions, False)
 
 
+def dp_infinite(law, x0, t_start, rtol=1e-9, t_max=3000.0):
+    """:func:`dp_run` with the horizon doubled from ``t_start`` until the tail bound is below
+    ``rtol`` × J (or ``t_max``): J over [0, ∞) to that bracket."""
+    T = float(t_start)
+    while True:
+        r = dp_run(law, x0, T)
+        if r.exact or r.tail <= rtol * max(r.J, 1e-300) or T >= t_max:
+            return r
+        T *= 2
+
+
+def _append(pieces, info, A, t0, t1, x, cost):
+    """One more stretch; the same mode going on extends the last piece."""
+    a, b, g = info
+    kind = a + 1 if g == 0 else SLIDING
+    if pieces and pieces[-1].kind == kind and pieces[-1].level == (a + 1 + g):
+        p = pieces[-1]
+        pieces[-1] = DPPiece(kind, p.t0, t1, p.x0, p.J + cost, A, p.accuracy, level=p.level)
+        return
+    acc = Accuracy(EXACT_ESTIMATE, EXACT_ESTIMATE, "vanloan", "screen")
+    pieces.append(DPPiece(kind, t0, t1, x, cost, A, acc, level=a + 1 + g))
+
+
 def _run(pieces, t_end, C, label):
-    from pipeline.control.simulate import Run
-    return Run(pieces, t_end, None, label)
+    return Run(pieces, t_end, C, label)
