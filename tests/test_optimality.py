@@ -135,3 +135,77 @@ def test_timed_schedules_sit_between_the_bound_and_the_best_loop():
         assert abs(opt.timed_cost([A1, A2], C, x0, t.modes, t.durations) - t.J) <= 1e-9 * t.J
         assert opt.lower_bound([A1, A2], C, x0).value <= t.J * (1 + 1e-9)
         assert t.J <= min(opt.single_J_infinite(A, C, x0) for A in (A1, A2)) * (1 + 1e-12)
+
+
+# -- the DP law (value iteration over quadratics) ------------------------------------------
+from pipeline.control.optimality.value_iteration import dp_infinite, dp_law, dp_run  # noqa: E402
+
+
+def _dp_cases(seed, count):
+    rng = np.random.default_rng(seed)
+    return [(_stable(rng, 2), _stable(rng, 2), rng.normal(size=(1, 2)), rng.normal(size=2))
+            for _ in range(count)]
+
+
+@pytest.mark.parametrize("directions, picks", [(48, range(8)), (360, (1, 3, 4))])
+def test_dp_value_agrees_with_the_exact_simulation_of_its_own_law(directions, picks):
+    # The law follows the plan of its minimising quadratic, whose tail is kept: V is a
+    # Lyapunov value of its own motion, so J <= V(x0) (up to rounding). Re-deciding gains
+    # only where the directions do not resolve V: for a smooth function of the angle that
+    # is second order in the spacing pi/M, hence the tolerance 2 (pi/M)^2.
+    cases = _dp_cases(8, 8)
+    for k in picks:
+        A1, A2, C, x0 = cases[k]
+        law = dp_law([A1, A2], C, [], 10.0, directions=directions)
+        r = dp_infinite(law, x0, 10.0)
+        V = law.value(x0)
+        assert r.J_inf <= V * (1 + 1e-9)
+        assert (V - r.J_inf) / V <= 2 * (np.pi / directions) ** 2
+        b = opt.lower_bound([A1, A2], C, x0)
+        assert b.value <= r.J_inf * (1 + 1e-9)          # a switching signal with x -> 0
+        J1, J2 = opt.single_J_infinite(A1, C, x0), opt.single_J_infinite(A2, C, x0)
+        assert V <= min(J1, J2) * (1 + 1e-12)            # each loop kept for ever is in H
+
+
+def test_dp_run_J_matches_an_independent_integration_of_its_schedule():
+    from scipy.integrate import solve_ivp
+    A1, A2, C, x0 = _dp_cases(8, 8)[2]
+    law = dp_law([A1, A2], C, [x0], 5.0)
+    r = dp_run(law, x0, 5.0)
+    J, x = 0.0, x0.copy()
+    for p in r.run.pieces:         # each stretch integrated with its own matrix
+        A = p.A
+        sol = solve_ivp(lambda t, z: np.r_[A @ z[:-1], float((C @ z[:-1]) @ (C @ z[:-1]))],
+                        (p.t0, p.t1), np.r_[x, 0.0], rtol=1e-11, atol=1e-14, method="DOP853")
+        x, J = sol.y[:-1, -1], J + sol.y[-1, -1]
+        assert np.allclose(x, r.run.states(np.array([p.t1]))[0], rtol=1e-7, atol=1e-12) or \
+            p is r.run.pieces[-1]
+    assert abs(J - r.J) <= 1e-7 * r.J
+
+
+def test_dp_finds_the_known_optimal_law_of_a_2_state_rotation():
+    # dx/dt = (-I ± wJ) x, y = x1: |x| decays as e^-t whatever sigma does, and the angle
+    # psi moves at speed at most w. Rotating towards the nearest zero of cos(psi) at full
+    # speed and then sliding on x1 = 0 (the Filippov midpoint -I) minimises cos^2(psi(t))
+    # at every t, so J*(x0) = r^2 int_0^{d/w} e^{-2t} sin^2(d - wt) dt, d the angle to the
+    # x2 axis. On a 10 ms grid the DP cannot beat J* and must do at least as well as the best
+    # grid schedule "rotate k h, then slide" (k = floor or ceil of d / (w h)).
+    from scipy.integrate import quad
+    w, h = 2.0, 0.01
+    ccw, cw = np.array([[-1.0, -w], [w, -1.0]]), np.array([[-1.0, w], [-w, -1.0]])
+    C = np.array([[1.0, 0.0]])
+    psis = (0.3, 1.0, 1.4, 2.0, 2.9)
+    x0s = [1.7 * np.array([np.cos(psi), np.sin(psi)]) for psi in psis]
+    law = dp_law([ccw, cw], C, x0s, 2.0, directions=96, h=h)
+    for psi, x0 in zip(psis, x0s):
+        d = abs(np.pi / 2 - psi)
+        J_star = 1.7 ** 2 * quad(lambda t: np.exp(-2 * t) * np.sin(d - w * t) ** 2, 0, d / w,
+                                 epsabs=1e-15, epsrel=1e-13)[0]
+        toward = ccw if psi < np.pi / 2 else cw
+        k = d / (w * h)
+        grid_best = min(opt.timed_cost([toward, -np.eye(2)], C, x0, (0, 1), (m * h,))
+                        for m in (np.floor(k), np.ceil(k)))
+        V = law.value(x0)
+        assert J_star * (1 - 1e-9) <= V <= grid_best * (1 + 1e-9)
+        first = int(law.modes[law.decide(x0)])       # the law's first move: towards the axis
+        assert first == (0 if psi < np.pi / 2 else 1)

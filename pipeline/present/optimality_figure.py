@@ -30,7 +30,7 @@ def laws_against_bound(cases, series, title):
     title : str
     """
     width = max(6.0, 0.34 * len(cases) + 2.5)
-    fig, ax = plt.subplots(figsize=(width, 3.6))
+    fig, ax = plt.subplots(figsize=(width, 4.0))
     xs = range(len(cases))
     ax.axhline(1.0, color="k", lw=1.2, label="certified lower bound")
     for name, values in series.items():
@@ -41,7 +41,8 @@ def laws_against_bound(cases, series, title):
     ax.set_xticklabels(cases, rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("J∞ / certified bound")
     ax.set_xlim(-0.6, len(cases) - 0.4)
-    ax.legend(fontsize=7, ncol=4, loc="upper left", framealpha=0.8)
-    ax.set_title(title)
-    fixed_margins(fig, 1, 1, left=0.7, bottom=1.3, top=0.35)
+    ax.legend(fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.0),
+              frameon=False)
+    fig.suptitle(title, fontsize=9, y=0.99)
+    fixed_margins(fig, 1, 1, left=0.7, bottom=1.3, top=0.85)
     return fig

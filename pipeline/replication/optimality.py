@@ -194,7 +194,7 @@ def add_optimality_section(art, cases, horizon, what="experiments", name="optima
     labels, series = figure_series(df)
     from pipeline.present.optimality_figure import laws_against_bound
     art.add_figure(name, laws_against_bound, (labels, series,
-                                               f"J∞ per law against the certified bound ({what})"),
+                                               "J∞ per law against the certified bound"),
                    "J∞ per law divided by the certified lower bound (1: the bound; J* lies "
                    "between it and the lowest marker)", "pipeline.present.optimality_figure")
     art.add_table(name, df, "How far from optimal: certified lower bound, each loop, "

@@ -52,7 +52,7 @@ DOUBLINGS = 10         # stretches h, 2h, …, 2¹⁰h (≈ 10 s at h = 10 ms)
 DIRECTIONS = 12        # directions per state on the sphere (n = 2: 48 angles over π)
 SEED = 20              # the seed of the directions for n ≥ 3 (recorded in the law)
 EXACT_ESTIMATE = 1e-13  # J of a stretch by Van Loan's exponential: rounding only
-TOL = 1e-9             # relative improvement that keeps a new quadratic
+TOL = 1e-7             # relative improvement that keeps a new quadratic
 MAX_STEPS = 400        # value-iteration steps, at most
 MAX_QUADRATICS = 20000 # a runaway store is an error, not a hang
 MOTION_POINTS = 16     # directions along each mode's motion from x₀
