@@ -21,7 +21,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 __all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
-           "AlgorithmII", "MinSwitching", "Disturbance", "Experiment", "Study", "StudyResult", "RunKey",
+           "AlgorithmII", "MinSwitching", "LyapunovMetzler", "ValueIteration", "Disturbance", "Experiment", "Study", "StudyResult", "RunKey",
            "design_loop", "run_study", "load_study"]
 
 

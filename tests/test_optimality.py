@@ -209,3 +209,32 @@ def test_dp_finds_the_known_optimal_law_of_a_2_state_rotation():
         assert J_star * (1 - 1e-9) <= V <= grid_best * (1 + 1e-9)
         first = int(law.modes[law.decide(x0)])       # the law's first move: towards the axis
         assert first == (0 if psi < np.pi / 2 else 1)
+
+
+def test_study_files_take_the_lm_and_dp_laws_and_refuse_a_bad_step(tmp_path):
+    from pipeline.errors import DataError
+    from pipeline.study.file import load_study
+    from pipeline.study.spec import LyapunovMetzler, ValueIteration
+    text = open("data/studies/two_points.toml", encoding="utf-8").read()
+    for algorithm, kind in (("lm", LyapunovMetzler), ("dp", ValueIteration)):
+        f = tmp_path / f"{algorithm}.toml"
+        f.write_text(text.replace('algorithm = "II"', f'algorithm = "{algorithm}"'), "utf-8")
+        assert isinstance(load_study(f).law, kind)
+    f = tmp_path / "bad.toml"
+    f.write_text(text.replace('algorithm = "II"', 'algorithm = "dp"\nh = -1.0'), "utf-8")
+    with pytest.raises(DataError, match=r"bad.toml.*law\.h"):
+        load_study(f)
+
+
+def test_dp_law_in_a_study_does_no_worse_than_algorithm_II_here():
+    from pipeline.study.file import load_study
+    from pipeline.study.run import run_study
+    from pipeline.study.spec import ValueIteration
+    import dataclasses
+    study = load_study("data/studies/two_points.toml")
+    study.experiments = study.experiments[:1]
+    ii = run_study(study).performance()
+    dp = run_study(dataclasses.replace(study, law=ValueIteration())).performance()
+    Jii = ii[ii.kind == "switched"].set_index("system")["J"]
+    Jdp = dp[dp.kind == "switched"].set_index("system")["J"]
+    assert (Jdp <= Jii * (1 + 1e-3)).all()       # measured: 0.3-0.5 % lower on this study

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.study.spec import SAMPLE_STEP, AlgorithmII, Experiment, MinSwitching
+from pipeline.study.spec import (SAMPLE_STEP, AlgorithmII, Experiment, LyapunovMetzler, MinSwitching,
+                                 ValueIteration)
 
 __all__ = ["validate_study"]
 
@@ -46,7 +47,16 @@ def validate_study(study):
                 _disturbance_column(study, exp, point)
     for pair in study.pairs:
         law = pair.law or study.law
-        if isinstance(law, (AlgorithmII, MinSwitching)) and law.output is not None:
+        if isinstance(law, ValueIteration):
+            steps = [e.name for e in study.experiments
+                     if e.disturbance is not None and e.disturbance.kind == "step"]
+            if steps:
+                key = f"{_pair_key(study, pair)}.law" if pair.law else "law"
+                raise DataError(study.source, f"{key}.algorithm",
+                                "the DP law needs every motion to tend to 0; experiment "
+                                f"{steps[0]!r} has a step disturbance")
+        if isinstance(law, (AlgorithmII, MinSwitching, LyapunovMetzler, ValueIteration)) \
+                and law.output is not None:
             point = study.points[by_name[pair.master].point]
             key = f"{_pair_key(study, pair)}.law" if pair.law else "law"
             try:

@@ -11,6 +11,7 @@ Schema (``data/README.md`` has it in full; ``data/studies/two_points.toml`` is a
     [loops.NAME]    point, input or inputs, method = lqr | place | multistage | gain, and
                     rule, Q, R, output (lqr); poles (place); stages, growth (multistage); K
     [law]           algorithm = "II" (output) | "I" (partner) | "min" (output: min-switching)
+                    | "lm" (output: Lyapunov–Metzler) | "dp" (output, h: the DP law)
     [[pairs]]       master, alternate, optional name, optional [pairs.law]
     [[experiments]] name, output, x0 (table or list), optional disturbance =
                     {kind = "impulse" | "step", input | state, size}
@@ -32,7 +33,7 @@ from pipeline.io.values import read_toml
 from pipeline.study.check import validate_study
 from pipeline.study.spec import (MAX_EVENTS, AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
                                  Lqr, Multistage, Pair, Place, Study)
-from pipeline.study.spec import MinSwitching
+from pipeline.study.spec import LyapunovMetzler, MinSwitching, ValueIteration
 
 METHODS = ("lqr", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
@@ -40,7 +41,7 @@ KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "poin
                  "devices", "units"},
          "loop": {"point", "input", "inputs", "method", "rule", "Q", "R", "output", "poles",
                   "stages", "growth", "K"},
-         "law": {"algorithm", "output", "partner"},
+         "law": {"algorithm", "output", "partner", "h"},
          "pair": {"master", "alternate", "name", "law"},
          "experiment": {"name", "output", "x0", "disturbance"},
          "disturbance": {"kind", "input", "state", "size"}}
@@ -186,12 +187,18 @@ def _law(spec, path, key):
         return AlgorithmII(out)
     if algorithm == "I":
         return AlgorithmI(_number(spec.get("partner", -1.0), path, f"{key}.partner"))
-    if algorithm == "min":
+    if algorithm in ("min", "lm", "dp"):
         out = spec.get("output")
         if out is not None and not isinstance(out, str):
             out = tuple(_numbers(out, path, f"{key}.output"))
-        return MinSwitching(out)
-    raise DataError(path, f"{key}.algorithm", f"unknown algorithm {algorithm!r} (I, II, min)")
+        if algorithm == "dp":
+            h = _number(spec.get("h", 0.01), path, f"{key}.h")
+            if not h > 0:
+                raise DataError(path, f"{key}.h", f"must be a positive step in s, not {h!r}")
+            return ValueIteration(out, h)
+        return MinSwitching(out) if algorithm == "min" else LyapunovMetzler(out)
+    raise DataError(path, f"{key}.algorithm",
+                    f"unknown algorithm {algorithm!r} (I, II, min, lm, dp)")
 
 
 def _pair(i, spec, path):

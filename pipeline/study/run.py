@@ -19,8 +19,8 @@ from pipeline.runtime.parallel import in_parallel
 from pipeline.study.result import StudyResult
 from pipeline.study.check import (_disturbance_column, _exp_key, _law_output, _output_row,
                                   _pair_key, _state_vector, validate_study)
-from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqr, MinSwitching,
-                                 Multistage, Place, RunKey)
+from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqr, LyapunovMetzler,
+                                 MinSwitching, Multistage, Place, RunKey, ValueIteration)
 
 __all__ = ["Design", "Response", "design_loop", "grid", "measure", "single_response",
            "switched_responses", "run_study"]
@@ -159,8 +159,12 @@ def _switched_response(key, spec, n_states=0, about_final=False, max_events=None
     try:
         # the tolerances measure the plant's states, not a step's constant one
         extra = {} if max_events is None else {"max_events": max_events}
-        run = simulate_switched(*spec, label=str(key), plant_states=n_states or None,
-                                **extra)
+        if isinstance(spec[2], _DPRule):          # the DP law: its own exact stretches
+            from pipeline.control.optimality.value_iteration import dp_run
+            run = dp_run(spec[2].law, spec[4], spec[5], str(key), spec[3]).run
+        else:
+            run = simulate_switched(*spec, label=str(key), plant_states=n_states or None,
+                                    **extra)
     except SimulationError as exc:
         raise SimulationError(f"{name or _run_name(key)}: {exc}") from None
     return measure(key, run, n_states, about_final)
@@ -225,17 +229,18 @@ def run_study(study, progress=False):
         for pair in study.pairs:
             d1, d2 = designs[pair.master], designs[pair.alternate]
             law = pair.law or study.law
-            S = _law_matrix(study, pair, law, d1, d2, _output_row(study, exp, d1.point))
+            S = _law_matrix(study, pair, law, d1, d2, _output_row(study, exp, d1.point),
+                            _plant_run(study, exp, d1, d1)[2][:d1.A_cl.shape[0]])
             names[RunKey(pair.label, exp.name, switched=True)] = \
                 f"{_pair_key(study, pair)} ({pair.label}), {_exp_key(study, exp)} ({exp.name})"
-            laws[(pair.label, exp.name)] = S
+            laws[(pair.label, exp.name)] = S if isinstance(S, np.ndarray) else S.matrix
             A1, C, x0, aug = _plant_run(study, exp, d1, d1)
             A2, _, _, _ = _plant_run(study, exp, d2, d1)
             for d, A in ((d1, A1), (d2, A2)):     # each loop alone, from the pair's start
                 key = RunKey(d.name, exp.name, pair=pair.label)
                 singles[key] = measure(key, simulate_linear(A, C, x0, study.horizon,
                                                             str(key)), d.A_cl.shape[0], aug)
-            if aug:
+            if aug and isinstance(S, np.ndarray):
                 S = _pad(S)
             key = RunKey(pair.label, exp.name, switched=True)
             specs[key] = (A1, A2, S, C, x0, study.horizon)
@@ -288,7 +293,16 @@ def _pad(S):
     return out
 
 
-def _law_matrix(study, pair, law, d1, d2, C_exp):
+@dataclass
+class _DPRule:
+    """A pair's DP law in a study: the law, and a NaN matrix where the others have S (it
+    has no switching matrix; its regions are cones, not a quadric)."""
+
+    law: object
+    matrix: np.ndarray
+
+
+def _law_matrix(study, pair, law, d1, d2, C_exp, x0=None):
     where = _where(study, _pair_key(study, pair))
     try:
         if isinstance(law, AlgorithmII):
@@ -300,6 +314,16 @@ def _law_matrix(study, pair, law, d1, d2, C_exp):
             from pipeline.control.optimality import min_switching_matrix
             C = C_exp if law.output is None else _law_output(study, law, d1.point)
             return min_switching_matrix(d1.A_cl, d2.A_cl, C)[0]
+        if isinstance(law, LyapunovMetzler):
+            from pipeline.control.optimality import lyapunov_metzler
+            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            return lyapunov_metzler(d1.A_cl, d2.A_cl, C, x0).S
+        if isinstance(law, ValueIteration):
+            from pipeline.control.optimality.value_iteration import dp_law
+            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            n = d1.A_cl.shape[0]
+            return _DPRule(dp_law([d1.A_cl, d2.A_cl], C, [x0], study.horizon, h=law.h),
+                           np.full((n, n), np.nan))
     except SwitchingError as exc:
         raise SwitchingError(f"{where} ({pair.label}, {law.describe()}): {exc}") from None
     raise DataError(study.source, f"{_pair_key(study, pair)}.law", f"unknown law {law!r}")

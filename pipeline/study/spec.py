@@ -8,7 +8,7 @@ SAMPLE_STEP = 1e-3          # s, uniform grid of Mp, Ts and the figures
 MAX_EVENTS = 5000           # switching events of one switched run, at most (``max_events``)
 
 __all__ = ["Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmII", "AlgorithmI",
-           "MinSwitching",
+           "MinSwitching", "LyapunovMetzler", "ValueIteration",
            "Disturbance", "Experiment", "Study", "RunKey"]
 
 
@@ -128,6 +128,36 @@ class MinSwitching:
 
     def describe(self):
         return "min-switching" + (f" on {self.output}" if self.output is not None else "")
+
+
+@dataclass(frozen=True)
+class LyapunovMetzler:
+    """The Lyapunov–Metzler law (Geromel & Colaneri; issue 20): Pᵢ ≻ 0 with
+    ``AᵢᵀPᵢ + PᵢAᵢ + γ(Pⱼ − Pᵢ) + CᵀC ⪯ 0``, σ = argminᵢ xᵀPᵢx (S = P₁ − P₂), γ by a line search
+    minimising the guaranteed cost ``minᵢ x₀ᵀPᵢx₀`` from each experiment's start, which the
+    study reports (``pipeline.control.optimality.lyapunov_metzler``). ``output`` as for
+    :class:`AlgorithmII`."""
+
+    output: object = None
+
+    def describe(self):
+        return "Lyapunov–Metzler" + (f" on {self.output}" if self.output is not None else "")
+
+
+@dataclass(frozen=True)
+class ValueIteration:
+    """The numerically optimal law (issue 20): value iteration over a minimum of quadratics
+    (``pipeline.control.optimality.value_iteration``), switching on a grid of ``h`` seconds
+    between the two loops and their Filippov midpoint, simulated exactly by its own
+    stretches. Needs both motions to tend to 0 (no step disturbance). ``output`` as for
+    :class:`AlgorithmII`."""
+
+    output: object = None
+    h: float = 0.01
+
+    def describe(self):
+        return (f"DP law (value iteration, h = {self.h * 1e3:g} ms)"
+                + (f" on {self.output}" if self.output is not None else ""))
 
 
 # -- what to run -------------------------------------------------------------------------

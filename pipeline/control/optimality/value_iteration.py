@@ -271,11 +271,14 @@ class DPRun:
     exact: bool
 
 
-def dp_run(law, x0, t_end, label=""):
+def dp_run(law, x0, t_end, label="", C=None):
     """Simulate the law exactly from x₀ over [0, t_end] (each stretch ``e^{Aᵢτ}``, its cost
     ``Wᵢ(τ)``); J over [0, ∞) is exact once the law keeps a loop for ever, else J over
     [0, t_end] plus the tail bound ``V(x(t_end))``. A Filippov combination's stretch is a
-    sliding piece (σ = 1 + γ between loops 1 and 2), realised by switching fast enough."""
+    sliding piece (σ = 1 + γ between loops 1 and 2), realised by switching fast enough.
+    ``C``: measure J on this output instead of the law's own (the motion is the law's)."""
+    if C is not None and not np.array_equal(np.atleast_2d(C), law._prop["C"]):
+        return _measured_on(dp_run(law, x0, t_end, label), np.atleast_2d(np.asarray(C, float)))
     As, Q, Ps, prop = law._prop["As"], law._prop["Q"], law._prop["Ps"], law._prop["prop"]
     C = law._prop["C"]
     x, t, J, pieces, decisions = np.asarray(x0, float).copy(), 0.0, 0.0, [], 0
@@ -309,6 +312,20 @@ def dp_infinite(law, x0, t_start, rtol=1e-9, t_max=3000.0):
         if r.exact or r.tail <= rtol * max(r.J, 1e-300) or T >= t_max:
             return r
         T *= 2
+
+
+def _measured_on(r, C):
+    """The same motion with every piece's J (and the run's) on the output C; the tail bound
+    V(x(T)) belongs to the law's own output and is not carried over (NaN)."""
+    Q = C.T @ C
+    pieces = []
+    for p in r.run.pieces:
+        W, _ = output_energy_matrix(p.A, Q, p.t1 - p.t0)
+        pieces.append(DPPiece(p.kind, p.t0, p.t1, p.x0, float(p.x0 @ W @ p.x0), p.A,
+                              p.accuracy, level=p.level))
+    J = float(sum(p.J for p in pieces))
+    return DPRun(J, float("nan"), float("nan"), _run(pieces, r.run.t_end, C, r.run.label),
+                 r.decisions, r.exact)
 
 
 def _append(pieces, info, A, t0, t1, x, cost):
