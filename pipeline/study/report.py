@@ -57,6 +57,7 @@ def write_study(result, out, script="python -m pipeline study"):
                   "pipeline.study.run_study", verdict_column="")
     _figures(result, art)
     _recording(result, art)
+    _optimality(result, art)
     art.report.heading("Definitions")
     art.report.text("\n".join(f"- **{k}** — {v}" for k, v in metrics.DEFINITIONS.items()) +
                     "\n- **J / best loop** — the switched run's J divided by the smaller J "
@@ -69,6 +70,25 @@ def write_study(result, out, script="python -m pipeline study"):
     if not isinstance(out, OutputDir):
         out = OutputDir(out, writer("study", study.source) if study.source else None)
     return art.write(out, study.name)
+
+
+def _optimality(result, art):
+    """How far from optimal: the gap row of every pair and experiment whose motions tend
+    to 0 (a step disturbance's do not: no finite J over [0, ∞))."""
+    from pipeline.study.optimality import add_optimality_section
+    from pipeline.study.run import _plant_run
+    study, cases = result.study, []
+    for pair in study.pairs:
+        d1, d2 = result.designs[pair.master], result.designs[pair.alternate]
+        for e in study.experiments:
+            if e.disturbance is not None and e.disturbance.kind == "step":
+                continue
+            A1, C, x0, _ = _plant_run(study, e, d1, d1)
+            cases.append(({"pair": pair.label, "experiment": e.name}, A1, d2.A_cl, C, x0))
+    if not cases:
+        return
+    art.report.heading("How far from optimal")
+    add_optimality_section(art, cases, study.horizon, "pairs × experiments of the study")
 
 
 def _provenance(study):
