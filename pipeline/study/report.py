@@ -75,16 +75,19 @@ def write_study(result, out, script="python -m pipeline study"):
 def _optimality(result, art):
     """How far from optimal: the gap row of every pair and experiment whose motions tend
     to 0 (a step disturbance's do not: no finite J over [0, ∞))."""
+    from pipeline.study.check import _disturbance_column, _output_row, _state_vector
     from pipeline.study.optimality import add_optimality_section
-    from pipeline.study.run import _plant_run
     study, cases = result.study, []
     for pair in study.pairs:
         d1, d2 = result.designs[pair.master], result.designs[pair.alternate]
         for e in study.experiments:
             if e.disturbance is not None and e.disturbance.kind == "step":
                 continue
-            A1, C, x0, _ = _plant_run(study, e, d1, d1)
-            cases.append(({"pair": pair.label, "experiment": e.name}, A1, d2.A_cl, C, x0))
+            x0 = _state_vector(study, e, d1.point)          # x(0+), as the runs start
+            if e.disturbance is not None:                   # an impulse
+                x0 = x0 + _disturbance_column(study, e, d1.point)
+            cases.append(({"pair": pair.label, "experiment": e.name}, d1.A_cl, d2.A_cl,
+                          _output_row(study, e, d1.point), x0))
     if not cases:
         return
     art.report.heading("How far from optimal")
