@@ -504,6 +504,29 @@ optimality = add_optimality_section(art, [
     ({"case": case, "master": a, "alternate": b}, loops[(case, a)], loops[(case, b)], C, X0)
     for case, a, b in S], T_END, "switched pairs of chapter 5 (cases I.(i), I.(ii))")
 
+# %% [markdown]
+# ### All four UPFC inputs' loops at once (case I.(i))
+
+# %%
+from pipeline.replication.optimality import n_loop_table
+
+best_pair = optimality[optimality["case"] == "I.i"]["J∞ best"].min()
+four = n_loop_table([({"case": "I.i"}, [loops[("I.i", x)] for x in UPFC], C, X0)], UPFC, T_END,
+                    pairwise={("I.i",): best_pair})
+art.report.text(
+    "Switching among the four single-input loops of case I.(i) (mB, δB, mE, δE) at once: the "
+    "certified bound over every switching among the four, min-switching σ = argmin xᵀPᵢx "
+    "among them (σ held over steps of h, the modes exact; its error the change from h/2 to "
+    "h/4) and the DP law among the four loops and the Filippov midpoint of every pair. "
+    f"Min-switching is {100 * four['gap min-switching (all loops)'].iloc[0]:.1f} % and the DP "
+    f"law {100 * four['gap DP law (all loops)'].iloc[0]:.1f} % above the four-loop bound; "
+    "against the best pairwise law of case I.(i) and the single loops they change J by "
+    f"{100 * four['min-switching vs best before'].iloc[0]:+.1f} % and "
+    f"{100 * four['DP law vs best before'].iloc[0]:+.1f} %.")
+art.add_table("optimality_four_inputs", four,
+              "The four UPFC inputs' loops at once: certified bound, each loop, sampled "
+              "min-switching, the DP law", "pipeline.replication.optimality.n_loop_table")
+
 
 # %%
 comparison = run.finish(extra_definitions=ESS_DEFINITION)

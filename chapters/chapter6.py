@@ -224,9 +224,14 @@ art.report.text(
     f"{100 * three['gap min-switching (all loops)'].max():.1f} % above the three-loop bound; "
     "against the best of any pair's laws and single loops it changes J by "
     f"{100 * three['min-switching vs best before'].min():+.1f} % to "
-    f"{100 * three['min-switching vs best before'].max():+.1f} %.")
+    f"{100 * three['min-switching vs best before'].max():+.1f} %. The DP law among the "
+    "three loops and the Filippov midpoint of every pair is at most "
+    f"{100 * three['gap DP law (all loops)'].max():.1f} % above the three-loop bound and "
+    f"changes J by {100 * three['DP law vs best before'].min():+.1f} % to "
+    f"{100 * three['DP law vs best before'].max():+.1f} % against the best pairwise law.")
 art.add_table("optimality_three_loops", three,
-              "All three loads' loops: certified bound, each loop, sampled min-switching",
+              "All three loads' loops: certified bound, each loop, sampled min-switching, "
+              "the DP law",
               "pipeline.control.optimality.min_switching_N")
 
 # %%

@@ -227,20 +227,28 @@ def figure_series(df):
     return labels, series
 
 
-def _n_loop_row(As, C, x0, horizon, h):
+def _n_loop_row(As, C, x0, horizon, h, dp=True):
     from pipeline.control.optimality import lower_bound, min_switching_N, single_J_infinite
-    b = lower_bound(As, C, x0, strict=False)
+    from pipeline.control.optimality.value_iteration import dp_infinite, dp_law
+    b = lower_bound(As, C, x0, strict=False, scs=thorough())
     J, err, runs = min_switching_N(As, C, x0, horizon, h)
-    return {"bound": b.value, "singles": [single_J_infinite(A, C, x0) for A in As],
-            "J": J, "error": err, "h": runs[-1].h, "switches": runs[-1].n_switches,
-            "tail": runs[-1].tail}
+    row = {"bound": b.value, "singles": [single_J_infinite(A, C, x0) for A in As],
+           "J": J, "error": err, "h": runs[-1].h, "switches": runs[-1].n_switches,
+           "tail": runs[-1].tail}
+    if dp:      # among all loops and the Filippov midpoint of every pair
+        law = dp_law(As, C, [x0], horizon)
+        r = dp_infinite(law, x0, horizon)
+        row.update({"DP_value": law.value(x0), "DP_J_inf": r.J_inf, "DP_steps": len(law.residuals),
+                    "DP_modes": len(law.mode_info)})
+    return row
 
 
 def n_loop_table(cases, names, horizon, h=1e-2, pairwise=None):
     """All N loops at once: the certified bound over every switching among them, each loop,
     sampled min-switching (:func:`pipeline.control.optimality.min_switching_N`: σ held over
     steps of h/4, its sampling error the change from h/2), and, if given, the best pairwise
-    J∞ (``pairwise``: labels tuple → J) for comparison. ``cases``: ``(labels, As, C, x0)``."""
+    J∞ (``pairwise``: labels tuple → J) for comparison, and the DP law among all the loops
+    and the Filippov midpoint of every pair. ``cases``: ``(labels, As, C, x0)``."""
     rows = in_parallel(_n_loop_row, [(As, C, x0, horizon, h) for _, As, C, x0 in cases],
                        what="N-loop min-switching")
     out = []
@@ -250,11 +258,18 @@ def n_loop_table(cases, names, horizon, h=1e-2, pairwise=None):
                "J∞ min-switching (all loops)": r["J"],
                "sampling error": r["error"], "step h": r["h"],
                "switches": r["switches"], "tail bound": r["tail"]}
+        if "DP_J_inf" in r:
+            row.update({"DP value V(x0) (all loops)": r["DP_value"],
+                        "J∞ DP law (all loops)": r["DP_J_inf"], "DP steps": r["DP_steps"],
+                        "DP modes (loops and pair midpoints)": r["DP_modes"]})
         best = min(r["singles"])
         if pairwise is not None:
             best = min(best, pairwise[tuple(labels.values())])
             row["J∞ best pairwise law"] = pairwise[tuple(labels.values())]
         row["min-switching vs best before"] = r["J"] / best - 1
         row["gap min-switching (all loops)"] = (r["J"] - r["bound"]) / r["bound"]
+        if "DP_J_inf" in r:
+            row["DP law vs best before"] = r["DP_J_inf"] / best - 1
+            row["gap DP law (all loops)"] = (r["DP_J_inf"] - r["bound"]) / r["bound"]
         out.append(row)
     return pd.DataFrame(out)

@@ -34,6 +34,8 @@ def write_sweep(sweep, table, stats, out, script="python -m pipeline sweep"):
         grid_rows = ok[ok.task < _grid_size(sweep) * len(sweep.inputs) * len(sweep.pairs)]
         if axes:
             _maps(sweep, grid_rows, axes, art)
+    if len(ok):
+        _optimality(sweep, ok, art)
     art.add_csv("sweep.csv", table)
     params = list(sweep.grid) + list((sweep.sample or {}).get("ranges", {}))
     art.add_table("errors", table[table.error != ""][["task", *params, "input", "pair",
@@ -55,6 +57,31 @@ def write_sweep(sweep, table, stats, out, script="python -m pipeline sweep"):
     # Parquet beside the CSV (pyarrow comes with rerun), staged with the rest
     art.add_written_file("sweep.parquet", lambda path: table.to_parquet(path, index=False))
     return art.write(out, sweep.name)
+
+
+def _optimality(sweep, ok, art, picks=3):
+    """How far from optimal at a few points (cheap): the lowest, the median and the highest
+    J ratio of the first input and pair, their gap rows recomputed from the tasks' loops."""
+    from pipeline.physics.plant import load_plant
+    from pipeline.study.optimality import add_optimality_section
+    from pipeline.sweep.spec import tasks
+    from pipeline.sweep.task import task_loops, task_spec
+    first = ok[(ok.input == ok.input.iloc[0]) & (ok.pair == ok.pair.iloc[0])].dropna(
+        subset=[HELPS]).sort_values([HELPS, "task"], kind="stable")
+    if not len(first):
+        return
+    chosen = sorted({int(first.task.iloc[i]) for i in (0, len(first) // 2, len(first) - 1)})
+    base = load_plant(sweep.plant_file, sweep.plant)
+    cases = []
+    for index, point, inp, pair in tasks(sweep):
+        if index in chosen and inp == first.input.iloc[0] and pair.name == first.pair.iloc[0]:
+            spec = task_spec(sweep, base, point, inp, pair)
+            *_, A1, A2, C = task_loops(spec, base)
+            cases.append(({"task": index, **dict(point), "input": inp, "pair": pair.name},
+                          A1, A2, C, np.array(spec["x0"]), None, spec["horizon"]))
+    art.report.heading("How far from optimal")
+    add_optimality_section(art, cases[:picks], cases[0][-1], "sweep points (the lowest, "
+                           "median and highest J ratio of the first input and pair)")
 
 
 def _grid_size(sweep):

@@ -112,6 +112,21 @@ def _weights(design):
     return Q, R
 
 
+def task_loops(spec, base):
+    """The task's plant and operating point, input, the pair's gains and closed loops and
+    the output row: ``(plant, op, input, K1, K2, A1, A2, C)``."""
+    from pipeline.physics import plant as physics
+    point, inp, pair = tuple(map(tuple, spec["point"])), spec["input"], spec["pair"]
+    plant, op = _plant_at(base, point)
+    lin = physics.linearize(plant, op)
+    model = lin.to_model("here")
+    B = model.input_column(inp)
+    k1 = _gain(base, pair["master"], point, inp)
+    k2 = _gain(base, pair["alternate"], point, inp)
+    return plant, op, inp, k1, k2, model.A - B @ k1, model.A - B @ k2, \
+        model.output_row(spec["output"])
+
+
 def evaluate(spec, base):
     """One task: the linear (and, if asked, nonlinear) results at one point of ``base``
     (a :class:`pipeline.physics.plant.Plant`).
@@ -120,20 +135,10 @@ def evaluate(spec, base):
     one-line reason in ``error`` and NaN elsewhere (the sweep goes on).
     """
     from pipeline.control import metrics
-    from pipeline.physics import nonlinear
-    from pipeline.physics import plant as physics
     from pipeline.control.simulate import simulate_linear, simulate_switched
     from pipeline.control.switching import switching_matrix
-    point, inp, pair = tuple(map(tuple, spec["point"])), spec["input"], spec["pair"]
     try:
-        plant, op = _plant_at(base, point)
-        lin = physics.linearize(plant, op)
-        model = lin.to_model("here")
-        B = model.input_column(inp)
-        k1 = _gain(base, pair["master"], point, inp)
-        k2 = _gain(base, pair["alternate"], point, inp)
-        A1, A2 = model.A - B @ k1, model.A - B @ k2
-        C = model.output_row(spec["output"])
+        plant, op, inp, k1, k2, A1, A2, C = task_loops(spec, base)
         S = switching_matrix(A1, A2, C)[0]
     except (PipelineError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         return {"error": (str(exc).splitlines() or [type(exc).__name__])[0]}
