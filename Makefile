@@ -8,7 +8,7 @@ LIB    := $(wildcard pipeline/*.py pipeline/*/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
-.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench
+.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench optimality
 
 EXAMPLE := reports/studies/two_points/report.html
 # ANDES, the peer simulator of the cross-checks (tests and the physics study); defined
@@ -47,6 +47,13 @@ reports/index.html: $(STAMP) $(LIB) chapters/index.py $(CHAPTERS:%=reports/%/rep
 # The tests (tests/test_layout.py checks the layout's import contract too).
 test: $(STAMP) $(PEERS)
 	$(PY) -m pytest -q
+
+# The gap tables with the heavier searches (the best timed open-loop schedule, SCS, 22 γ for
+# Lyapunov–Metzler, the DP law with γ = ¼, ½, ¾): about 1 s more per row, into
+# reports/optimality/chapterN (the chapters' own reports keep the cheap searches).
+optimality: $(STAMP)
+	for c in $(CHAPTERS); do PIPELINE_OPTIMALITY=thorough $(PY) -m pipeline $$c \
+		--out reports/optimality/$$c || exit 1; done
 
 # Refresh the committed golden tables from a fresh run (review the diff before committing).
 golden: $(CHAPTERS)
