@@ -155,7 +155,9 @@ def test_outputs_exist_and_report_is_self_contained(fresh, chapter):
             "figures"} <= names
     assert len(list((out / "figures").glob("fig*.png"))) == spec["figures"]
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == spec["figures"]
+    # the thesis's figures, and the "how far from optimal" figure (J per law against the bound)
+    assert (out / "figures" / "optimality.png").exists()
+    assert html.count("data:image/png;base64,") == spec["figures"] + 1
     assert "http" not in html.split("<body>")[0]
 
 
