@@ -161,8 +161,10 @@ def how_far_from_optimal(report, reports):
         report.text("The certified lower bound on J over [0, ∞) for every switching signal "
                     "between a pair's two loops (an SDP whose solution is certified in "
                     "floating point), against Algorithm II, each loop alone, min-switching, "
-                    "the Lyapunov–Metzler law and the best timed schedule found "
-                    "(`pipeline.control.optimality`). J* lies between the bound and the best "
+                    "the Lyapunov–Metzler law and the DP law (value iteration over quadratics "
+                    "with exact mode propagation; the best timed open-loop schedule too with "
+                    "`make optimality`) (`pipeline.control.optimality`). J* lies between the "
+                    "bound and the best "
                     "found; a gap to the bound is an upper bound on the distance to the "
                     "optimum. Each chapter's report says it in one sentence, with its worst "
                     "case.")

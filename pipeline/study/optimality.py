@@ -148,7 +148,9 @@ def gap_summary(df):
             "best found above the bound, max %": pct(gb.max()),
             "best found, median %": pct(gb.median()),
             "Algorithm II above the best found, max %": pct(above.max()),
-            "Algorithm II above the best found, median %": pct(above.median())}
+            "Algorithm II above the best found, median %": pct(above.median()),
+            "best law (rows)": ", ".join(f"{_law_name(k)} {v}" for k, v in
+                                         df[COLUMNS["best"]].value_counts().items())}
 
 
 def _law_name(key):
