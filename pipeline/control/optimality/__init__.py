@@ -45,6 +45,13 @@ way, doubling the horizon until the bracket is narrow.
 * Lyapunov–Metzler (Geromel & Colaneri 2006): Pᵢ ≻ 0 with ``AᵢᵀPᵢ + PᵢAᵢ + γ(Pⱼ − Pᵢ) +
   CᵀC ⪯ 0`` (two loops, the Metzler matrix with equal rates γ ≥ 0), the same argmin law, and
   the guaranteed cost ``minᵢ x₀ᵀPᵢx₀`` (:func:`lyapunov_metzler`); γ = 0 is min-switching.
+* The DP law (:mod:`~pipeline.control.optimality.value_iteration`): value iteration over a
+  minimum of quadratics (homogeneity: J*(λx) = λ²J*(x)), exact mode propagation, switching
+  on a grid of h among the loops and their Filippov midpoints; its value V(x₀) is the cost of
+  a concrete switching signal and a Lyapunov value of its own motion (J ≤ V(x₀)).
+
+Modules: ``bound``, ``laws``, ``value_iteration``, ``horizon``, ``timed``, ``n_loops``,
+``gap``.
 """
 from __future__ import annotations
 
@@ -57,9 +64,10 @@ from pipeline.control.optimality.horizon import InfiniteJ, infinite_horizon_J  #
 from pipeline.control.optimality.laws import MetzlerLaw, lyapunov_metzler, min_switching_matrix  # noqa: F401
 from pipeline.control.optimality.n_loops import SampledRun, min_switching_N, min_switching_sampled  # noqa: F401
 from pipeline.control.optimality.timed import Timed, best_timed_switching, timed_cost  # noqa: F401
+from pipeline.control.optimality.value_iteration import DPLaw, dp_infinite, dp_law, dp_run  # noqa: F401
 
 __all__ = ["cost_matrix", "single_J_infinite", "scaling", "lower_bound", "Bound",
            "check_certificate", "min_switching_matrix", "lyapunov_metzler", "MetzlerLaw",
            "infinite_horizon_J", "InfiniteJ", "SOLVER", "zero_output_equilibrium", "gap_row",
            "Timed", "timed_cost", "best_timed_switching", "SampledRun", "min_switching_sampled",
-           "min_switching_N"]
+           "min_switching_N", "DPLaw", "dp_law", "dp_run", "dp_infinite"]
