@@ -133,6 +133,15 @@ def beyond_the_thesis(report, reports):
             rel = p.relative_to(reports).as_posix()
             lines.append(f"- [{rel}]({rel}) — {chapter_title(reports, Path(rel).parent)}")
     report.text("\n".join(lines) or "No report beyond the thesis was built here.")
+    report.heading("API reference", 3)
+    if (reports / "api" / "index.html").exists():
+        report.text("The study layer (`pipeline.study`) and the control library "
+                    "(`pipeline.control`), every public function with its parameters and a "
+                    "worked example: [api/index.html](api/index.html) (made by `make docs` "
+                    "from the docstrings).")
+    else:
+        report.text("`make docs` writes the API reference of the study layer and the control "
+                    "library to `reports/api/index.html` (not built here).")
 
 
 def write_claims(reports, claims):

@@ -114,6 +114,8 @@ def check(page, exe, shots):
                         f"--window-size={WIDTH},2400", url], capture_output=True, timeout=120)
     if not dom.strip():
         return [f"{page}: Chromium rendered no DOM"]
+    # A script's text is code, not what a reader sees or clicks (pdoc's search templates).
+    dom = re.sub(r"<script\b.*?</script>", "<script></script>", dom, flags=re.S)
     images = re.findall(r"<img[^>]*src=\"([^\"]*)\"", dom)
     for i, src in enumerate(images):
         if not src.startswith("data:image/png;base64,"):

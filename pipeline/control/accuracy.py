@@ -1,4 +1,4 @@
-"""How accurate the "exact" simulator's numbers are, and a route that stays accurate (issue 26).
+"""How accurate the "exact" simulator's numbers are, and a route that stays accurate.
 
 "Exact" in :mod:`pipeline.control.simulate` means: no time discretization (each mode is
 ``e^{Aτ}x`` and its output energy Van Loan's integral), not "correct to every printed digit".
@@ -23,8 +23,8 @@ What this module adds, per mode piece (and per single-loop run):
   Van Loan on a step ``τ/(3·2^m)`` (S3) or ``τ/(5·2^m)`` (S5), then the state stepped
   ``x ← Φ_h x`` and ``J += xᵀW_h x`` step by step, no squaring beyond the step (different
   bases, so the rounding errors differ). The pair whose J agree best gives the estimate
-  ``ESTIMATE_SAFETY × d`` (d their relative difference; at least ``ESTIMATE_SAFETY·n·eps·(1 +
-  squarings)``; ``inf`` from :data:`NO_DIGITS` on). V is reported when it is in that pair, or
+  ``ESTIMATE_SAFETY × d`` (d their relative difference; at least
+  ``ESTIMATE_SAFETY·n·eps·(1 + squarings)``; ``inf`` from :data:`NO_DIGITS` on). V is reported when it is in that pair, or
   agrees with S3 within that estimate while the sum stays at or below the threshold (an
   accurate default is never replaced: plain Jordan blocks, where the balanced stepped
   routes are the worse ones); otherwise S3 (``route = "stepped"``), whose states

@@ -108,6 +108,17 @@ def lqr_gain(A, B, Q, R):
     ------
     DesignError
         If (A, B) is not stabilizable or the Riccati equation has no stabilizing solution.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [-1.0, -0.1]])
+    >>> B = np.array([[0.0], [1.0]])
+    >>> K, P, E = lqr_gain(A, B, np.eye(2), np.eye(1))
+    >>> K.round(4)
+    array([[0.4142, 1.2559]])
+    >>> bool((E.real < 0).all())
+    True
     """
     A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
     check_magnitudes(A, B)

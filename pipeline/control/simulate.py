@@ -582,6 +582,25 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
     first-derivative test of :func:`motion_after_surface` misjudged, a state at the cone's
     vertex or edge where ``Sx ≈ 0``, a slide that exits where it entered) is not chosen
     again at that state; the next candidate is decided by :func:`_next_untried`.
+
+    Examples
+    --------
+    Switching between an LQR loop and the same loop with three times the gain lowers
+    ``J = ∫ x₁² dt`` below the LQR loop's alone:
+
+    >>> import numpy as np
+    >>> from pipeline.control.design import lqr_gain, closed_loop
+    >>> from pipeline.control.switching import switching_matrix
+    >>> A = np.array([[0.0, 1.0], [-1.0, -0.1]])
+    >>> B = np.array([[0.0], [1.0]])
+    >>> C = np.array([[1.0, 0.0]])
+    >>> K = lqr_gain(A, B, np.eye(2), np.eye(1))[0]
+    >>> A1, A2 = closed_loop(A, B, K), closed_loop(A, B, 3 * K)
+    >>> S = switching_matrix(A1, A2, C)[0]
+    >>> run = simulate_switched(A1, A2, S, C, [1.0, 0.0], 20.0)
+    >>> alone = simulate_linear(A1, C, [1.0, 0.0], 20.0)
+    >>> round(run.J, 4), round(alone.J, 4)
+    (0.7996, 0.8481)
     """
     _check_engine(engine)
     run = _Switching(A1, A2, S, C, x0, engine, plant_states, sliding_rtol)

@@ -47,6 +47,20 @@ def switching_matrix(A1, A2, C):
         ``−(A2ᵀT0 + T0A2 + CᵀC)``, symmetric.
     T0 : ndarray
         The master loop's output Gramian.
+
+    Examples
+    --------
+    An LQR loop as master, the same loop with three times the gain as alternate:
+
+    >>> import numpy as np
+    >>> from pipeline.control.design import lqr_gain, closed_loop
+    >>> A = np.array([[0.0, 1.0], [-1.0, -0.1]])
+    >>> B = np.array([[0.0], [1.0]])
+    >>> K = lqr_gain(A, B, np.eye(2), np.eye(1))[0]
+    >>> S, T0 = switching_matrix(closed_loop(A, B, K), closed_loop(A, B, 3 * K), [[1.0, 0.0]])
+    >>> S.round(4)
+    array([[0.5858, 1.1041],
+           [1.1041, 1.3099]])
     """
     A2, C = np.asarray(A2, float), np.atleast_2d(C)
     T0 = output_gramian(A1, C)

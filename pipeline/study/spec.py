@@ -120,7 +120,7 @@ class AlgorithmI:
 
 @dataclass(frozen=True)
 class MinSwitching:
-    """Min-switching (issue 20): σ = argminᵢ xᵀPᵢx, ``AᵢᵀPᵢ + PᵢAᵢ = −CᵀC`` (both loops
+    """Min-switching: σ = argminᵢ xᵀPᵢx, ``AᵢᵀPᵢ + PᵢAᵢ = −CᵀC`` (both loops
     Hurwitz); S = P₁ − P₂. Never worse than the better loop alone over [0, ∞)
     (``pipeline.control.optimality``). ``output`` as for :class:`AlgorithmII`."""
 

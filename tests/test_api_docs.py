@@ -1,0 +1,82 @@
+"""The API reference (``make docs``): its docstring examples run, its pages render cleanly.
+
+The modules are the ones the Makefile's ``API_MODULES`` names (the study layer and the
+control library) with their submodules.
+"""
+import doctest
+import importlib
+import pkgutil
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def api_modules(pages_only=False):
+    """The Makefile's ``API_MODULES`` and every submodule of them, by name (``pages_only``:
+    those pdoc gives a page: a package with ``__all__`` is one page, its public names)."""
+    line = next(l for l in (ROOT / "Makefile").read_text().splitlines()
+                if l.startswith("API_MODULES"))
+    names = line.split(":=", 1)[1].split()
+    out = []
+    for name in names:
+        out.append(name)
+        package = importlib.import_module(name)
+        if hasattr(package, "__path__") and not (pages_only and hasattr(package, "__all__")):
+            out += [f"{name}.{m.name}" for m in pkgutil.iter_modules(package.__path__)]
+    return out
+
+
+def test_the_reference_covers_the_study_layer_and_the_control_library():
+    names = api_modules()
+    assert "pipeline.study" in names and "pipeline.control.simulate" in names
+
+
+@pytest.mark.parametrize("name", api_modules())
+def test_docstring_examples_run(name):
+    module = importlib.import_module(name)
+    failures, _ = doctest.testmod(module, optionflags=doctest.ELLIPSIS)[:2]
+    assert failures == 0
+
+
+def test_examples_exist_where_a_reader_starts():
+    tried = sum(doctest.testmod(importlib.import_module(n), optionflags=doctest.ELLIPSIS,
+                                report=False).attempted
+                for n in ("pipeline.study", "pipeline.control.design",
+                          "pipeline.control.switching", "pipeline.control.simulate"))
+    assert tried >= 20
+
+
+# Marks a numpydoc docstring leaves in pdoc's page when it is written so pdoc misreads it:
+# an inline literal broken over two lines, an rST role pdoc does not know.
+LEFTOVER = re.compile(r"``|:(func|class|mod|meth|attr|data|obj):`")
+# optimality.py's module docstring breaks two inline literals over lines (its lines 20-22);
+# the file is being reworked elsewhere: strict, so the mark must go once it is fixed.
+BROKEN = {"pipeline.control.optimality": "inline literals broken over lines (lines 20-22)"}
+
+
+@pytest.fixture(scope="module")
+def pages(tmp_path_factory):
+    pytest.importorskip("pdoc")
+    out = tmp_path_factory.mktemp("api")
+    line = next(l for l in (ROOT / "Makefile").read_text().splitlines()
+                if l.startswith("API_MODULES"))
+    subprocess.run([sys.executable, "-m", "pdoc", "--docformat", "numpy", "-t",
+                    "pipeline/present/templates/pdoc", "-o", str(out),
+                    *line.split(":=", 1)[1].split()], check=True, cwd=ROOT)
+    return out
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
+    strict=True, reason=BROKEN[n])) if n in BROKEN else n for n in api_modules(pages_only=True)])
+def test_page_shows_no_rst_marks(pages, name):
+    page = pages / (name.replace(".", "/") + ".html")
+    assert page.is_file()
+    text = re.sub(r"<(pre|script|style)\b.*?</\1>", " ", page.read_text(), flags=re.S)
+    text = re.sub(r"<[^>]+>", " ", text)
+    bad = [text[max(0, m.start() - 40):m.end() + 40] for m in LEFTOVER.finditer(text)]
+    assert not bad, bad[:3]
