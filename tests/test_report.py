@@ -453,6 +453,9 @@ def test_chapter_report_opens_with_findings_and_links_resolve(built_reports, cha
     body = page.split("<body>")[1]
     assert "``" not in body and not re.search(r"\*\*\w", body)
     assert not re.search(r"\(issue \d+", body) and "Test: pipeline." not in body
+    # computed at run time against tests/golden/<chapter>/ (the run's own goldens: none)
+    assert re.search(r"Changed since the committed goldens</strong> \(<code>tests/golden/"
+                     rf"{chapter}</code>\): none", body)
     claims = pd.read_csv(folder / "claims.csv")
     assert len(claims) and page.index('<table class="claims">') < page.index('id="scoreboard"')
     assert page.count("<tr class=") >= len(claims)

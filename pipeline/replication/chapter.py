@@ -17,6 +17,7 @@ import pandas as pd
 from pipeline.replication import claims
 from pipeline.replication import compare
 from pipeline.replication import forensic
+from pipeline.replication import golden
 from pipeline.control import metrics
 from pipeline.runtime import progress
 from pipeline.present.artifacts import CSV_FLOAT, Artifacts
@@ -88,6 +89,7 @@ class ChapterRun:
         self.name, self.script = name, script
         progress.set_context(name)
         self.model_file = options.model or ROOT / model_file
+        self.own_model = options.model is None      # the goldens are of the chapter's own
         self.printed_file = ROOT / printed_file
         default = f"{name}-{options.model.stem}" if options.model else name
         # `make notebooks` points this at notebooks/ so a notebook writes nothing elsewhere
@@ -172,6 +174,7 @@ class ChapterRun:
                     "from the recorded evidence, never by a note: "
                     "`pipeline.replication.compare.row_class`), the strict and lenient totals, "
                     "then the numbers not compared", verdict_column="")
+        front.text(self._golden_line(cmp, found))
         front.section("Printed against ours")
         front.grids(side_by_side(self.printed, cmp), GRID_LEGEND)
         report.blocks[:0] = front.blocks
@@ -184,6 +187,16 @@ class ChapterRun:
               f"{share_text(cmp)}); "
               f"outputs in {self.out.target}")
         return cmp
+
+    def _golden_line(self, cmp, found):
+        """Which tables and rows differ from ``tests/golden/<chapter>/`` (computed now)."""
+        where = Path("tests/golden") / self.name
+        if not self.own_model:
+            return (f"**Changed since the committed goldens:** not compared (`{where}` holds "
+                    "the tables of the chapter's own model file).")
+        tables = {f"{name}.csv": df for name, df in self.artifacts.tables.items()}
+        tables.update({"comparison.csv": cmp, "claims.csv": found})
+        return golden.sentence(golden.changes(ROOT / where, tables, CSV_FLOAT), where)
 
 
 def experiment_name(key):
