@@ -22,6 +22,8 @@
 # %%
 import numpy as np
 import pandas as pd
+from scipy import signal
+from scipy.linalg import solve_continuous_lyapunov
 
 from pipeline.present import figures
 from pipeline.replication import implied
@@ -371,10 +373,84 @@ art.add_table("table5_6_lqr_vs_lqg", pd.DataFrame(noisy_stats),
               f"Table 5.6: LQR vs LQG under noise — Ess = RMS of Δω over the last "
               f"{ESS_WINDOW:g} s, Mp; mean and standard deviation over {len(SEEDS)} seeds",
               "pipeline.control.stochastic")
+
+
+def shown_zero(z, floor=1e-9):
+    """A transmission zero as text, rounding off what is below ``floor`` (the structural
+    zero at the origin comes out as ±1e-14 and would differ between machines)."""
+    re_, im = (0.0 if abs(v) < floor else v for v in (z.real, z.imag))
+    return f"{re_:.4g}" if im == 0 else f"{re_:.4g}{im:+.4g}j"
+
+
+def lqg_noise_scale(x):
+    """Why an input's Δω under noise is as large as it is: the size of the process noise
+    (W = 10·BᵀB grows with the square of the input's B column), the Kalman filter's slowest
+    pole (ours and from the printed L), the zeros of Δω/u the filter's poles approach when
+    W/V is large, and Δω's stationary standard deviation (Lyapunov) under LQR and LQG, the
+    LQG one also with the process noise alone."""
+    Bx, L = model.input_column(x), kalman[x]
+    W, V = W_SCALE * Bx.T @ Bx, V_SCALE * C @ C.T
+    F, N = lqg_loop(model.A, Bx, C, Bx, indiv[x].K, L)
+    noise = np.block([[W, np.zeros((1, 1))], [np.zeros((1, 1)), V]])
+    lqr_cov = solve_continuous_lyapunov(model.A - Bx @ indiv[x].K, -Bx @ W @ Bx.T)
+    lqg_cov = solve_continuous_lyapunov(F, -N @ noise @ N.T)
+    noise[1, 1] = 0.0
+    process_cov = solve_continuous_lyapunov(F, -N @ noise @ N.T)
+    poles, vectors = np.linalg.eig(model.A - L @ C)
+    slow = vectors[:, np.argmax(poles.real)].real
+    L_printed = np.array([[parse_printed(v)[0]] for v in printed[f"L/{x}"]["printed"]])
+    zeros = signal.ss2zpk(model.A, Bx, C, np.zeros((1, 1)))[0]
+    w = STATES.index(OUT)
+    return {"input": x, "BtB": float((Bx.T @ Bx)[0, 0]), "W": float(W[0, 0]),
+            "W_over_V": float(W[0, 0] / V[0, 0]),
+            "slowest_filter_pole": float(poles.real.max()),
+            "slowest_filter_pole_printed_L": float(
+                np.linalg.eigvals(model.A - L_printed @ C).real.max()),
+            "time_constant_s": float(-1 / poles.real.max()),
+            "zeros_dw_over_u": " ".join(shown_zero(z) for z in sorted(zeros, key=np.real)),
+            "slow_mode_direction": " ".join(f"{v:.3g}" for v in slow / slow[np.abs(slow).argmax()]),
+            "std_dw_LQR": float(np.sqrt(lqr_cov[w, w])), "std_dw_LQG": float(np.sqrt(lqg_cov[w, w])),
+            "std_dw_LQG_process_only": float(np.sqrt(process_cov[w, w])),
+            f"max_abs_dw_LQR_seed{SEEDS[0]}": float(np.abs(noisy[(x, "LQR")][:, 0]).max()),
+            f"max_abs_dw_LQG_seed{SEEDS[0]}": float(np.abs(noisy[(x, "LQG")][:, 0]).max())}
+
+
+noise_scale = pd.DataFrame([lqg_noise_scale(x) for x in UPFC])
+big = noise_scale.loc[noise_scale[f"max_abs_dw_LQG_seed{SEEDS[0]}"].idxmax()]
+others = noise_scale[noise_scale.input != big.input]
+LQG_SCALE_WHY = (
+    f"Why Δω under LQG reaches {big[f'max_abs_dw_LQG_seed{SEEDS[0]}']:.0f} pu for {big.input} "
+    f"(Figs 5.7–5.8): the thesis's noise model W = {W_SCALE:g}·BᵀB scales the process noise "
+    f"with the square of the input's B column; for {big.input} BᵀB = {big.BtB:.4g} (its field "
+    f"entry), against {others.BtB.min():.3g}–{others.BtB.max():.4g} for the other inputs, so "
+    f"W/V = {big.W_over_V:.3g}. At that ratio the Kalman filter's poles go to infinity and to "
+    f"the zeros of Δω/u mirrored into the left half-plane (the zeros: {big.zeros_dw_over_u}); "
+    f"the one at the origin leaves a filter pole at {big.slowest_filter_pole:.3g} s⁻¹ (time "
+    f"constant {big.time_constant_s:.0f} s, longer than the {T_NOISE:g} s run; "
+    f"{big.slowest_filter_pole_printed_L:.3g} s⁻¹ with the printed L, so it is the thesis's "
+    f"filter, not ours), whose estimation error lies in the unmeasured states (direction "
+    f"[{big.slow_mode_direction}] in {', '.join(STATES)}) and enters u = −K x̂. Δω's "
+    f"stationary standard deviation is {big.std_dw_LQG:.4g} pu under "
+    f"LQG ({big.std_dw_LQG_process_only:.4g} from the process noise alone) against "
+    f"{big.std_dw_LQR:.4g} under LQR; for the other inputs at most "
+    f"{others.std_dw_LQG.max():.3g} pu. The size is the noise model's, taken as printed "
+    "(Table 5.6's cells are lost in the extraction, so the thesis's own size cannot be "
+    "compared), not a numerical error: the runs are sampled exactly and the filter is the "
+    "printed one.")
+art.add_table("lqg_noise_scale", noise_scale, "Figs 5.7–5.8, the size of Δω under noise per "
+              "input: BᵀB, W = 10·BᵀB and W/V, the Kalman filter's slowest pole (ours and "
+              "from the printed L) and its time constant, the zeros of Δω/u, Δω's stationary "
+              "standard deviation under LQR and LQG (Lyapunov equation), and the largest "
+              f"|Δω| of seed {SEEDS[0]} in the figure", "chapters/chapter5.py "
+              "(scipy.linalg.solve_continuous_lyapunov, scipy.signal.ss2zpk)", verdict_column="")
+art.report.text(LQG_SCALE_WHY)
 art.add_figure("fig5_7_lqr_vs_lqg", figures.response_grid,
                ([(x, OUT, {"LQR": noisy[(x, "LQR")][:, 0], "LQG": noisy[(x, "LQG")][:, 0]})
                  for x in UPFC], tn, T_NOISE, f"Δω under noise from {NOISE_ONSET:g} s (seed {SEEDS[0]})"),
-               "Figs 5.7–5.8: LQR and LQG under process and measurement noise",
+               "Figs 5.7–5.8: LQR and LQG under process and measurement noise. "
+               + LQG_SCALE_WHY.split(" (Figs", 1)[0] + ": the process noise W = 10·BᵀB is "
+               f"{big.W:.3g} for {big.input} and its Kalman filter's slowest pole "
+               f"{big.slowest_filter_pole:.3g} s⁻¹ (table lqg_noise_scale, text above)",
                "pipeline.control.stochastic.simulate")
 
 # Case II.(i) claim "LQG minimizes the steady-state error compared to LQR" under readings of

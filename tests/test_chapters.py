@@ -44,6 +44,7 @@ CHAPTERS = {
                    "table5_5_coordinated_readings.csv": ["row", "gains"],
                    "S_from_printed_gains.csv": ["item"],
                    "kdeltaE_readings.csv": ["reading"],
+                   "lqg_noise_scale.csv": ["input"],
                    "switching_events.csv": ["experiment"]},
         "figures": 6, "states": 8, "sigmas": 8, "min_reproduced": 150,
         "points": {"/noise/deltaB": 1001},
