@@ -461,6 +461,10 @@ for n, pair_inputs in ((10, UPFC_INPUTS[:2]), (11, UPFC_INPUTS[2:])):
                     t_fault, T_SHOW + 1, "σ(t) after the fault"),
                    f"Fig. 4.{n + 2}: switching signals ({', '.join(pair_inputs)})",
                    "pipeline.control.simulate.Run.sigma")
+run.add_pole_map("poles_upfc", {f"{inp} {k}": upfc_designs[(inp, k)].A_cl
+                                for inp in UPFC_INPUTS for k in UPFC_R},
+                 "§4.3 UPFC loops (K1: R = 1, K2: R = 0.01)",
+                 "Pole map of the §4.3 UPFC loops, two LQR designs per input")
 for inp in UPFC_INPUTS:
     for k in ("K1", "K2", "switch"):
         m = upfc_runs[(inp, k)].metrics
@@ -546,6 +550,12 @@ art.add_figure("fig4_16_coordinated_sigma", figures.sigma_grid,
                  for out in EXPERIMENTS], t, 3.0, "σ(t), coordinated"),
                "Fig. 4.16: switching signals of the coordinated switched loop",
                "pipeline.control.simulate.Run.sigma")
+run.add_pole_map("poles_pss_coordinated",
+                 {"§4.2 K1 (LQR)": A1_pss, "§4.2 K2 (place)": A2_pss,
+                  "§4.6 K1 (LQR, PSS + δE)": A1c, "§4.6 K2 (place, PSS + δE)": A2c},
+                 "PSS and coordinated PSS + δE loops",
+                 "Pole map of the §4.2 PSS loops and the §4.4–4.6 coordinated loops: the LQR "
+                 "masters and the pole-placement alternates Algorithm I switches to")
 
 fixed_runs = {(out, h): simulate_fixed_step(A1c, A2c, Mc, coord.output_row(out), x0, T_END, h)
               for out, x0 in EXPERIMENTS.items() for h in FIXED_STEPS}

@@ -22,8 +22,7 @@
 # %%
 import numpy as np
 import pandas as pd
-from scipy import signal
-from scipy.linalg import solve_continuous_lyapunov
+from scipy.linalg import eigvals, solve_continuous_lyapunov
 
 from pipeline.present import figures
 from pipeline.replication import implied
@@ -195,6 +194,11 @@ art.record_design("§5.2 coordinated LQR gains (Q = I, R = I on [B_PSS B_x])",
                   {f"{COORD_GAIN[x]} · {r}": K[i] for x, K in coord_K.items()
                    for i, r in enumerate(("PSS", x))}, STATES)
 art.record_design("§5.2 Kalman gains L", {f"L · {x}": kalman[x][:, 0] for x in UPFC}, STATES)
+run.add_pole_map("poles_case_I", {f"{x} (I.i)" if case == "I.i" else f"PSS+{x} (I.ii)": A_cl
+                                  for (case, x), A_cl in loops.items()},
+                 "Case I.(i) individual and I.(ii) coordinated loops",
+                 "Pole map of the loops Case I switches between: the individual LQR loop of "
+                 "each UPFC input (I.i) and the coordinated PSS + input loops (I.ii)")
 art.record_design("Switching matrices of cases I.(i) and I.(ii) (Algorithm II, C = Δω)",
                   {f"{case} · {a} / {b}": M for (case, a, b), M in S.items()}, STATES)
 for (case, a, b), resp in switched.items():
@@ -375,6 +379,16 @@ art.add_table("table5_6_lqr_vs_lqg", pd.DataFrame(noisy_stats),
               "pipeline.control.stochastic")
 
 
+def transmission_zeros(A, B, C):
+    """The finite zeros of C (sI − A)⁻¹ B (single input and output): the finite
+    generalized eigenvalues of the Rosenbrock pencil."""
+    n = A.shape[0]
+    pencil = np.block([[A, B], [C, np.zeros((1, 1))]])
+    mass = np.block([[np.eye(n), np.zeros((n, 1))], [np.zeros((1, n + 1))]])
+    lam = eigvals(pencil, mass)
+    return lam[np.isfinite(lam)]
+
+
 def shown_zero(z, floor=1e-9):
     """A transmission zero as text, rounding off what is below ``floor`` (the structural
     zero at the origin comes out as ±1e-14 and would differ between machines)."""
@@ -399,7 +413,7 @@ def lqg_noise_scale(x):
     poles, vectors = np.linalg.eig(model.A - L @ C)
     slow = vectors[:, np.argmax(poles.real)].real
     L_printed = np.array([[parse_printed(v)[0]] for v in printed[f"L/{x}"]["printed"]])
-    zeros = signal.ss2zpk(model.A, Bx, C, np.zeros((1, 1)))[0]
+    zeros = transmission_zeros(model.A, Bx, C)
     w = STATES.index(OUT)
     return {"input": x, "BtB": float((Bx.T @ Bx)[0, 0]), "W": float(W[0, 0]),
             "W_over_V": float(W[0, 0] / V[0, 0]),
@@ -407,7 +421,7 @@ def lqg_noise_scale(x):
             "slowest_filter_pole_printed_L": float(
                 np.linalg.eigvals(model.A - L_printed @ C).real.max()),
             "time_constant_s": float(-1 / poles.real.max()),
-            "zeros_dw_over_u": " ".join(shown_zero(z) for z in sorted(zeros, key=np.real)),
+            "zeros_dw_over_u": " ".join(shown_zero(z) for z in sorted(zeros, key=lambda z: (z.real, z.imag))),
             "slow_mode_direction": " ".join(f"{v:.3g}" for v in slow / slow[np.abs(slow).argmax()]),
             "std_dw_LQR": float(np.sqrt(lqr_cov[w, w])), "std_dw_LQG": float(np.sqrt(lqg_cov[w, w])),
             "std_dw_LQG_process_only": float(np.sqrt(process_cov[w, w])),
@@ -442,7 +456,7 @@ art.add_table("lqg_noise_scale", noise_scale, "Figs 5.7–5.8, the size of Δω 
               "from the printed L) and its time constant, the zeros of Δω/u, Δω's stationary "
               "standard deviation under LQR and LQG (Lyapunov equation), and the largest "
               f"|Δω| of seed {SEEDS[0]} in the figure", "chapters/chapter5.py "
-              "(scipy.linalg.solve_continuous_lyapunov, scipy.signal.ss2zpk)", verdict_column="")
+              "(scipy.linalg.solve_continuous_lyapunov, scipy.linalg.eigvals)", verdict_column="")
 art.report.text(LQG_SCALE_WHY)
 art.add_figure("fig5_7_lqr_vs_lqg", figures.response_grid,
                ([(x, OUT, {"LQR": noisy[(x, "LQR")][:, 0], "LQG": noisy[(x, "LQG")][:, 0]})

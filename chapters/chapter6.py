@@ -104,6 +104,12 @@ art.add_table("switching_matrices_S1-S6", s_table,
               "pipeline.control.switching.switching_matrix")
 art.record_design("LQR gains k (u = −kx, Q = I, R = 1)",
                   {f"{load} · {inp}": d.K for (load, inp), d in designs.items()}, STATES)
+for pair in (INPUTS[:2], INPUTS[2:]):
+    run.add_pole_map(f"poles_{'_'.join(pair)}", {f"{inp}, {load}": designs[(load, inp)].A_cl
+                                                 for inp in pair for load in LOADS},
+                     f"LQR loops of {' and '.join(pair)} per load",
+                     f"Pole map of the LQR loops (Q = I, R = 1) of {' and '.join(pair)} at each "
+                     "load: the loops the scenarios switch between")
 art.record_design("Switching matrices S1…S6 (Algorithm II)", {
     f"{S_NAMES[(sc, out)]}: scenario {sc} ({SCENARIOS[sc][0]} / {SCENARIOS[sc][1]}), {inp}, "
     f"output {out}": S for (sc, inp, out), S in switching.items()}, STATES)

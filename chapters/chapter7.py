@@ -135,6 +135,11 @@ for n, load in zip((4, 5, 6), LOADS):
                    f"Fig. 7.{n}: the three LQR designs at {load} load",
                    "pipeline.control.simulate.simulate_linear")
 
+run.add_pole_map("poles_designs", {f"{name}, {load}": designs[(load, name)].A_cl
+                                   for load in LOADS for name in DESIGNS},
+                 "Bryson, Boudarel and multistage loops per load",
+                 "Pole map of the three §7.2 designs at each load: the loops §7.3 switches "
+                 "between")
 prelim = pd.DataFrame([{"load": load, "design": name, "output": out,
                         **single[(load, name, out)].metrics}
                        for load in LOADS for name in DESIGNS for out in EXPERIMENTS])

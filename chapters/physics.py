@@ -37,11 +37,13 @@ from pipeline.replication.chapter import OPTIONS, ROOT
 from pipeline.replication import compare
 from pipeline.replication.compare import Ledger, scoreboard
 from pipeline.io.model_file import load_models, models_toml
+from pipeline.runtime import progress
 from pipeline.runtime.outputs import OutputDir
 from pipeline.study import Lqr, Place, design_loop
 from pipeline.control.switching import santarelli_matrix, santarelli_vectors, switching_matrix
 
 SCRIPT = "chapters/physics.py"
+progress.set_context("physics")     # the prefix of its progress lines
 PLANTS = ROOT / "data/physics/plants.toml"
 out = OutputDir(OPTIONS.out or ROOT / "reports" / "physics", ("physics", ""))
 art = Artifacts("Physics — machine data, the thesis's models, and faults on the nonlinear "
@@ -221,22 +223,27 @@ def laws(sc, inp):
             "switched": nonlinear.FeedbackLaw((ka, kb), (inp,), S[(sc, inp)], lim)}
 
 
-def each(fn, arg_tuples):
+def each(fn, arg_tuples, what):
     """``[fn(*a) for a in arg_tuples]`` in this process: a fault response costs about 50 ms,
     less than a worker's start with its compiled kernels (measured: 10 s CPU of the stage
-    with workers, see README)."""
-    return [fn(*a) for a in arg_tuples]
+    with workers, see README). ``what`` names the work on the progress line (a bar on a
+    terminal, a line per quarter in a log; nothing for work under 2 s)."""
+    bar, out = progress.Progress(what, len(arg_tuples)), []
+    for a in arg_tuples:
+        out.append(fn(*a))
+        bar.advance()
+    return out
 
 
 cases = [(sc, inp, name) for sc in SCENARIOS for inp in INPUTS for name in laws(sc, inp)]
 responses = dict(zip(cases, each(nonlinear.fault_response, [
     (plants[SCENARIOS[sc][0]], ops[SCENARIOS[sc][0]], laws(sc, inp)[name], FAULT, T_END,
-     STEP, OUTPUT) for sc, inp, name in cases])))
+     STEP, OUTPUT) for sc, inp, name in cases], "fault runs")))
 switched_cases = [(sc, inp) for sc in SCENARIOS for inp in INPUTS]
 dwelled = dict(zip(switched_cases, each(nonlinear.fault_response, [
     (plants[SCENARIOS[sc][0]], ops[SCENARIOS[sc][0]],
      replace(laws(sc, inp)["switched"], dwell=DWELL), FAULT, T_END, STEP, OUTPUT, 2e-3, False)
-    for sc, inp in switched_cases])))
+    for sc, inp in switched_cases], "fault runs with a dwell time")))
 rows = []
 for (sc, inp, name), r in responses.items():
     row = {"scenario": sc, "input": inp, "controller": name, **r.metrics()}
@@ -304,7 +311,8 @@ coord_laws = {"K1 (LQR)": nonlinear.FeedbackLaw((K1c.K,), ("PSS", "deltaE"), Non
               "switched K1/K2 (Alg. I)": nonlinear.FeedbackLaw(
                   (K1c.K, K2c.K), ("PSS", "deltaE"), Mc, COORD_LIMITS)}
 coord = dict(zip(coord_laws, each(nonlinear.fault_response, [
-    (wang, wang_op, law, FAULT, T_END, STEP, OUTPUT) for law in coord_laws.values()])))
+    (wang, wang_op, law, FAULT, T_END, STEP, OUTPUT) for law in coord_laws.values()],
+    "coordinated fault runs")))
 art.add_table("coordinated_fault", pd.DataFrame(
     [{"controller": name, **r.metrics()} for name, r in coord.items()]),
     "Coordinated PSS + δE on Wang's plant (P = 0.8, Vt = 1, KA = 100, TA = 0.01): the "

@@ -28,7 +28,7 @@ CHAPTERS = {
                    "upfc_B_within_print.csv": ["input", "digits read as"],
                    "hard_cases.csv": ["item"],
                    "hard_cases_by_item.csv": ["item"]},
-        "figures": 10, "states": 10, "sigmas": 10, "min_reproduced": 150,
+        "figures": 10, "poles": 2, "states": 10, "sigmas": 10, "min_reproduced": 150,
         "points": {},
         "entities": ["/pss/Sw2/d_delta/sigma_lane", "/upfc/mB/y",
                      "/coordinated/d_omega/sigma_lane", "/design"],
@@ -46,7 +46,7 @@ CHAPTERS = {
                    "kdeltaE_readings.csv": ["reading"],
                    "lqg_noise_scale.csv": ["input"],
                    "switching_events.csv": ["experiment"]},
-        "figures": 6, "states": 8, "sigmas": 8, "min_reproduced": 150,
+        "figures": 6, "poles": 1, "states": 8, "sigmas": 8, "min_reproduced": 150,
         "points": {"/noise/deltaB": 1001},
         "entities": ["/I.i/mB/deltaB/sigma_lane", "/I.ii/deltaB/deltaE/states", "/noise/mE",
                      "/design"],
@@ -57,7 +57,7 @@ CHAPTERS = {
                    "switching_matrices_S1-S6.csv": ["matrix", "input", "row"],
                    "mp_ts_j_6_8-6_13.csv": ["input", "output", "system"],
                    "switching_events.csv": ["experiment"]},
-        "figures": 18, "states": 24, "sigmas": 24, "min_reproduced": 400,
+        "figures": 18, "poles": 2, "states": 24, "sigmas": 24, "min_reproduced": 400,
         "points": {"/individual/light/d_delta": 3001},
         "entities": ["/switched/scenario1/mB/d_delta/sigma_lane", "/individual/heavy/d_omega",
                      "/design"],
@@ -76,7 +76,7 @@ CHAPTERS = {
                                                       "weights"],
                    "switching_search_7_3.csv": ["matrix", "plant", "A1 gain", "A2 gain",
                                                 "output", "T0 convention"]},
-        "figures": 14, "states": 8, "sigmas": 8, "min_reproduced": 60,
+        "figures": 14, "poles": 1, "states": 8, "sigmas": 8, "min_reproduced": 60,
         "points": {"/designs/heavy/d_omega": 3001},
         "entities": ["/switched/caseI/d_delta/sigma_lane", "/designs/heavy/d_omega",
                      "/design"],
@@ -156,7 +156,8 @@ def test_outputs_exist_and_report_is_self_contained(fresh, chapter):
             "figures"} <= names
     assert len(list((out / "figures").glob("fig*.png"))) == spec["figures"]
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == spec["figures"]
+    assert len(list((out / "figures").glob("poles*.png"))) == spec["poles"]
+    assert html.count("data:image/png;base64,") == spec["figures"] + spec["poles"]
     assert "http" not in html.split("<body>")[0]
 
 

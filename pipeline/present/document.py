@@ -354,6 +354,13 @@ class Report:
             toc=_toc_tree(self.toc()), body=body, css=Markup(self.style()),
             recordings=recordings, foot=Markup(foot)) + "\n"
 
+    def fragment(self, base, blocks=None):
+        """Some blocks (default: all) as one HTML fragment with the page's CSS, for a
+        notebook cell's output (``IPython.display.HTML``); links stay relative to ``base``."""
+        page = Page(Path(base))
+        return (f"<style>{self.style()}</style>\n" +
+                "\n".join(b.html(page) for b in (self.blocks if blocks is None else blocks)))
+
     def style(self):
         """The page's CSS: the sheets named by ``css``."""
         return "\n".join(TEMPLATES.loader.get_source(TEMPLATES, name)[0] for name in self.css)

@@ -12,6 +12,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from pipeline.replication import claims
@@ -20,7 +21,8 @@ from pipeline.replication import forensic
 from pipeline.replication import golden
 from pipeline.control import metrics
 from pipeline.runtime import progress
-from pipeline.present.artifacts import CSV_FLOAT, Artifacts
+from pipeline.present import figures
+from pipeline.present.artifacts import CSV_FLOAT, Artifacts, in_notebook
 from pipeline.errors import DataError
 from pipeline.io.model_file import load_models, require
 from pipeline.io.values import read_toml
@@ -128,6 +130,25 @@ class ChapterRun:
             "Switches and sliding intervals of every switched run (exact simulator)",
             "pipeline.control.simulate.simulate_switched")
 
+    def add_pole_map(self, name, loops, title, caption, spread=10.0):
+        """A pole map (``figures/<name>.png``): the eigenvalues of each closed loop of
+        ``loops`` (``{label: A_cl}``), one marker per loop.
+
+        A pole more than ``spread`` times farther from the origin than the median pole would
+        squeeze the others into one point: it is left off the map and its value named in
+        the caption."""
+        poles = {label: np.linalg.eigvals(np.asarray(A, float)) for label, A in loops.items()}
+        limit = spread * np.median(np.abs(np.concatenate(list(poles.values()))))
+        far = [f"{label} {shown_pole(p)}" for label, lam in poles.items()
+               for p in sorted(lam, key=lambda z: (z.real, z.imag)) if abs(p) > limit]
+        drawn = {label: lam[np.abs(lam) <= limit] for label, lam in poles.items()}
+        if far:
+            caption += (f"; off the map (more than {spread:g}× the median pole's distance "
+                        f"from the origin): {', '.join(far)}")
+        self.artifacts.add_figure(name, figures.pole_map, (drawn, title), caption,
+                                  "numpy.linalg.eigvals of each closed loop, "
+                                  "pipeline.present.figures.pole_map")
+
     def finish(self, extra_definitions=""):
         """Write comparison, claims, tables, figures, recording and report; replace the old
         outputs.
@@ -181,6 +202,8 @@ class ChapterRun:
         self.artifacts.add_csv("comparison.csv", cmp)
         self.artifacts.add_csv("claims.csv", found)
         self.artifacts.write(self.out, self.name)
+        if in_notebook():
+            _show_front(front, self.out.target)
         counts = ", ".join(f"{r.verdict} {r.count}"
                            for r in compare.scoreboard(cmp).itertuples())
         print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}; "
@@ -197,6 +220,24 @@ class ChapterRun:
         tables = {f"{name}.csv": df for name, df in self.artifacts.tables.items()}
         tables.update({"comparison.csv": cmp, "claims.csv": found})
         return golden.sentence(golden.changes(ROOT / where, tables, CSV_FLOAT), where)
+
+
+def _show_front(front, base):
+    """A notebook's last output: the printed | ours grids and the scoreboard, then the
+    findings, so the notebook ends on what the chapter found."""
+    from IPython.display import HTML, display
+    sections = {}
+    for block in front.blocks:
+        if getattr(block, "level", None) == 2:
+            title = block.text
+        sections.setdefault(title, []).append(block)
+    order = ("Printed against ours", "Scoreboard", "Findings")
+    display(HTML(front.fragment(base, [b for name in order for b in sections[name]])))
+
+
+def shown_pole(p):
+    """A pole as a caption shows it: 4 significant digits, ``a ± bj`` for a complex one."""
+    return f"{p.real:.4g}" if p.imag == 0 else f"{p.real:.4g}{p.imag:+.4g}j"
 
 
 def experiment_name(key):
