@@ -421,9 +421,12 @@ def lqg_noise_scale(x):
             "slowest_filter_pole_printed_L": float(
                 np.linalg.eigvals(model.A - L_printed @ C).real.max()),
             "time_constant_s": float(-1 / poles.real.max()),
-            "zeros_dw_over_u": " ".join(shown_zero(z) for z in sorted(zeros, key=lambda z: (z.real, z.imag))),
-            "slow_mode_direction": " ".join(f"{v:.3g}" for v in slow / slow[np.abs(slow).argmax()]),
-            "std_dw_LQR": float(np.sqrt(lqr_cov[w, w])), "std_dw_LQG": float(np.sqrt(lqg_cov[w, w])),
+            "zeros_dw_over_u": " ".join(
+                shown_zero(z) for z in sorted(zeros, key=lambda z: (z.real, z.imag))),
+            "slow_mode_direction": " ".join(
+                f"{v:.3g}" for v in slow / slow[np.abs(slow).argmax()]),
+            "std_dw_LQR": float(np.sqrt(lqr_cov[w, w])),
+            "std_dw_LQG": float(np.sqrt(lqg_cov[w, w])),
             "std_dw_LQG_process_only": float(np.sqrt(process_cov[w, w])),
             f"max_abs_dw_LQR_seed{SEEDS[0]}": float(np.abs(noisy[(x, "LQR")][:, 0]).max()),
             f"max_abs_dw_LQG_seed{SEEDS[0]}": float(np.abs(noisy[(x, "LQG")][:, 0]).max())}

@@ -170,6 +170,7 @@ for name, search in fits["search"].items():
 
 # %%
 art.report.heading("ANDES, a peer simulator, on the same data")
+progress.say("ANDES: the chapter-4 SMIB's modes from the peer simulator")
 try:
     from pipeline.physics.andes_smib import andes_smib_modes, sort_eigenvalues
     like = replace(smib, machine=replace(smib.machine, omega0=2 * np.pi * 60.0))

@@ -58,6 +58,7 @@ class Artifacts:
         self.files = {}
         self.texts = {}
         self.writers = {}
+        self.drawn = {}        # figure name: PNG bytes already drawn (inline in a notebook)
 
     def add_table(self, name, df, caption, made_by, verdict_column="verdict", fold=False):
         """Keep a table for ``tables/<name>.csv`` and show it in the report (``fold``:
@@ -94,7 +95,8 @@ class Artifacts:
             from IPython.display import Image
             buf = io.BytesIO()
             figures.save(builder(*args), buf)
-            _show(Image(data=buf.getvalue(), format="png"), caption)
+            self.drawn[name] = buf.getvalue()      # the same bytes figures.draw would write
+            _show(Image(data=self.drawn[name], format="png"), caption)
         self.report.figure(Path("figures") / f"{name}.png",
                            f"{caption} (made by {self.script}, {made_by})")
 
@@ -159,8 +161,10 @@ class Artifacts:
             f"and the report")
         with out:
             in_parallel(figures.draw, [(builder, args, out.path(f"figures/{name}.png"))
-                                       for name, builder, args in self.figures],
-                        what="figures")
+                                       for name, builder, args in self.figures
+                                       if name not in self.drawn], what="figures")
+            for name, png in self.drawn.items():
+                out.path(f"figures/{name}.png").write_bytes(png)
             for name, df in self.files.items():
                 df.to_csv(out.path(name), index=False, float_format=CSV_FLOAT)
             for name, text in self.texts.items():
