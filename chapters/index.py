@@ -141,7 +141,7 @@ def beyond_the_thesis(report, reports):
                     "from the docstrings).")
     else:
         report.text("`make docs` writes the API reference of the study layer and the control "
-                    "library to `reports/api/index.html` (not built here).")
+                    "library to `reports/api/index.html`; this page links it once it is there.")
 
 
 def write_claims(reports, claims):

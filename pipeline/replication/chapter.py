@@ -202,13 +202,13 @@ class ChapterRun:
         self.artifacts.add_csv("comparison.csv", cmp)
         self.artifacts.add_csv("claims.csv", found)
         self.artifacts.write(self.out, self.name)
-        if in_notebook():
-            _show_front(front, self.out.target)
         counts = ", ".join(f"{r.verdict} {r.count}"
                            for r in compare.scoreboard(cmp).itertuples())
         print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}; "
               f"{share_text(cmp)}); "
               f"outputs in {self.out.target}")
+        if in_notebook():
+            _show_front(front, self.out.target)
         return cmp
 
     def _golden_line(self, cmp, found):
