@@ -80,3 +80,34 @@ def test_page_shows_no_rst_marks(pages, name):
     text = re.sub(r"<[^>]+>", " ", text)
     bad = [text[max(0, m.start() - 40):m.end() + 40] for m in LEFTOVER.finditer(text)]
     assert not bad, bad[:3]
+
+
+LISTS = {"Parameters", "Returns", "Raises", "Yields", "Attributes", "Other Parameters", "Warns"}
+
+
+def prose_in_lists(module):
+    """Paragraphs a docstring puts, unindented, inside a Parameters/Returns/Raises list:
+    pdoc renders each of their lines as an entry of the list (put them before the list)."""
+    import ast
+    tree = ast.parse(Path(module.__file__).read_text(encoding="utf-8"))
+    bad = []
+    for node in ast.walk(tree):
+        if not isinstance(node, (ast.FunctionDef, ast.ClassDef, ast.Module)):
+            continue
+        lines, section = (ast.get_docstring(node) or "").splitlines(), None
+        for i, line in enumerate(lines):
+            if i + 1 < len(lines) and re.fullmatch(r"-{3,}", lines[i + 1].strip()):
+                section = line.strip()
+            elif (section in LISTS and line and not line.startswith(" ")
+                  and not re.fullmatch(r"-{3,}", line.strip()) and not lines[i - 1].strip()):
+                bad.append(f"{getattr(node, 'name', '<module>')}: {line[:60]}")
+    return bad
+
+
+BROKEN_LISTS = {"pipeline.control.optimality": "lower_bound: a paragraph after Returns"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
+    strict=True, reason=BROKEN_LISTS[n])) if n in BROKEN_LISTS else n for n in api_modules()])
+def test_no_paragraph_inside_a_parameter_list(name):
+    assert prose_in_lists(importlib.import_module(name)) == []

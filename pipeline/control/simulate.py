@@ -542,6 +542,12 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
                       sliding_rtol=1e-11, engine="compiled", plant_states=None):
     """Two closed loops switched by ``σ = 1 if xᵀSx ≤ 0 else 2``, exactly.
 
+    Time always advances: a motion chosen at a surface state that advances no time there
+    (the scanner finds its mode leaving its region at once: a grazing or tangency the
+    first-derivative test of :func:`motion_after_surface` misjudged, a state at the cone's
+    vertex or edge where ``Sx ≈ 0``, a slide that exits where it entered) is not chosen
+    again at that state; the next candidate is decided by :func:`_next_untried`.
+
     Parameters
     ----------
     A1, A2 : array_like
@@ -576,12 +582,6 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
     SimulationError
         More than ``max_events`` events, a failed sliding integration, or a state from which
         no motion (either mode, sliding) advances time.
-
-    Time always advances: a motion chosen at a surface state that advances no time there
-    (the scanner finds its mode leaving its region at once: a grazing or tangency the
-    first-derivative test of :func:`motion_after_surface` misjudged, a state at the cone's
-    vertex or edge where ``Sx ≈ 0``, a slide that exits where it entered) is not chosen
-    again at that state; the next candidate is decided by :func:`_next_untried`.
 
     Examples
     --------
