@@ -58,13 +58,16 @@ golden: $(CHAPTERS)
 # Their outputs go to notebooks/reports/ (PIPELINE_REPORTS), never into reports/.
 # Two at a time (NOTEBOOK_JOBS), each in its own kernel; the check fails on a notebook
 # without inline tables and figures, without the printed | ours grids, or not ending on the
-# chapter's findings.
+# chapter's findings. One BLAS thread, set before the kernel starts: a chapter's first cell
+# imports numpy before pipeline (which sets it for `python -m pipeline`), and two BLAS
+# threads per process made the forked optimality workers of chapter 5 run over 10 minutes.
 NOTEBOOK_JOBS ?= 2
+BLAS_ONE := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 notebooks: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[notebooks]'
 	mkdir -p notebooks
 	printf '%s\n' $(CHAPTERS) | xargs -P $(NOTEBOOK_JOBS) -I{} sh -c 'cp chapters/{}.py \
-		notebooks/ && PIPELINE_REPORTS=$(CURDIR)/notebooks/reports $(VENV)/bin/jupytext \
+		notebooks/ && $(BLAS_ONE) PIPELINE_REPORTS=$(CURDIR)/notebooks/reports $(VENV)/bin/jupytext \
 		--to ipynb --execute notebooks/{}.py >/dev/null && rm notebooks/{}.py && \
 		echo "[notebooks] notebooks/{}.ipynb"'
 	$(PY) tests/notebook_check.py $(CHAPTERS:%=notebooks/%.ipynb)
