@@ -16,8 +16,9 @@ EXAMPLE := reports/studies/two_points/report.html
 PEERS := $(VENV)/.peers
 
 # One process: imports once, runs every out-of-date stage (chapters, the example study,
-# physics; inputs as in the rules below) two at a time, then the index.
-all: $(STAMP) $(PEERS)
+# physics; inputs as in the rules below) two at a time, then the index (which links the API
+# reference, built first when the library changed).
+all: $(STAMP) $(PEERS) reports/api/index.html
 	$(PY) -m pipeline all
 
 $(STAMP): pyproject.toml constraints.txt
@@ -79,14 +80,15 @@ DOCS := $(VENV)/.docs
 $(DOCS): $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[docs]'
 	touch $@
-docs: $(DOCS)
+docs: reports/api/index.html
+reports/api/index.html: $(DOCS) $(LIB) $(wildcard pipeline/present/templates/pdoc/*)
 	rm -rf reports/api
 	$(PY) -m pdoc --docformat numpy -t pipeline/present/templates/pdoc \
 		-o reports/api $(API_MODULES)
 	@echo "[docs] reports/api/index.html"
 
 # Open the reports in headless Chromium (Debian's `chromium`): screenshot, images, tables.
-browser-check: reports/index.html $(EXAMPLE) reports/physics/report.html docs
+browser-check: reports/index.html $(EXAMPLE) reports/physics/report.html reports/api/index.html
 	$(PY) tests/browser_check.py reports/index.html $(CHAPTERS:%=reports/%/report.html) \
 		$(EXAMPLE) reports/physics/report.html reports/api/index.html
 
