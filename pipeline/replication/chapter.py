@@ -217,6 +217,8 @@ class ChapterRun:
         if not self.own_model:
             return (f"**Changed since the committed goldens:** not compared (`{where}` holds "
                     "the tables of the chapter's own model file).")
+        if not (ROOT / where).is_dir():
+            return f"**Changed since the committed goldens:** not compared (no `{where}` here)."
         tables = {f"{name}.csv": df for name, df in self.artifacts.tables.items()}
         tables.update({"comparison.csv": cmp, "claims.csv": found})
         return golden.sentence(golden.changes(ROOT / where, tables, CSV_FLOAT), where)
