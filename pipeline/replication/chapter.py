@@ -138,10 +138,7 @@ class ChapterRun:
         squeeze the others into one point: it is left off the map and its value named in
         the caption."""
         poles = {label: np.linalg.eigvals(np.asarray(A, float)) for label, A in loops.items()}
-        limit = spread * np.median(np.abs(np.concatenate(list(poles.values()))))
-        far = [f"{label} {shown_pole(p)}" for label, lam in poles.items()
-               for p in sorted(lam, key=lambda z: (z.real, z.imag)) if abs(p) > limit]
-        drawn = {label: lam[np.abs(lam) <= limit] for label, lam in poles.items()}
+        drawn, far = split_far_poles(poles, spread)
         if far:
             caption += (f"; off the map (more than {spread:g}× the median pole's distance "
                         f"from the origin): {', '.join(far)}")
@@ -235,6 +232,15 @@ def _show_front(front, base):
         sections.setdefault(title, []).append(block)
     order = ("Printed against ours", "Scoreboard", "Findings")
     display(HTML(front.fragment(base, [b for name in order for b in sections[name]])))
+
+
+def split_far_poles(poles, spread):
+    """``(drawn, far)``: each loop's poles within ``spread`` × the median distance from the
+    origin (over every loop), and the others as ``"label value"`` texts."""
+    limit = spread * np.median(np.abs(np.concatenate(list(poles.values()))))
+    far = [f"{label} {shown_pole(p)}" for label, lam in poles.items()
+           for p in sorted(lam, key=lambda z: (z.real, z.imag)) if abs(p) > limit]
+    return {label: lam[np.abs(lam) <= limit] for label, lam in poles.items()}, far
 
 
 def shown_pole(p):

@@ -1,4 +1,5 @@
-"""The report's "changed since the committed goldens" line (pipeline.replication.golden)."""
+"""Parts of a chapter page computed at run time: the "changed since the committed goldens"
+line (pipeline.replication.golden) and the pole map's far poles (ChapterRun.add_pole_map)."""
 import pandas as pd
 
 from pipeline.replication import golden
@@ -41,3 +42,12 @@ def test_positional_tables_new_and_gone_files(tmp_path):
     assert found["changed"] == {"t.csv": ["x", "removed y"]}
     assert found["new"] == ["n.csv"] and found["gone"] == ["old.csv"]
     assert "(no longer written)" in golden.sentence(found, "g")
+
+
+def test_a_pole_far_beyond_the_others_is_named_not_drawn():
+    import numpy as np
+    from pipeline.replication.chapter import split_far_poles
+    poles = {"slow": np.array([-1.0 + 2j, -1.0 - 2j]), "fast": np.array([-0.5, -1000.0])}
+    drawn, far = split_far_poles(poles, 10.0)
+    assert far == ["fast -1000"]
+    assert list(drawn["fast"]) == [-0.5] and len(drawn["slow"]) == 2
