@@ -29,7 +29,7 @@ CHAPTERS = {
                    "hard_cases.csv": ["item"],
                    "hard_cases_by_item.csv": ["item"],
                    "optimality.csv": ["study", "input", "output"]},
-        "figures": 10, "states": 10, "sigmas": 10, "min_reproduced": 150,
+        "figures": 10, "poles": 2, "states": 10, "sigmas": 10, "min_reproduced": 150,
         "points": {},
         "entities": ["/pss/Sw2/d_delta/sigma_lane", "/upfc/mB/y",
                      "/coordinated/d_omega/sigma_lane", "/design"],
@@ -45,10 +45,11 @@ CHAPTERS = {
                    "table5_5_coordinated_readings.csv": ["row", "gains"],
                    "S_from_printed_gains.csv": ["item"],
                    "kdeltaE_readings.csv": ["reading"],
+                   "lqg_noise_scale.csv": ["input"],
                    "switching_events.csv": ["experiment"],
                    "optimality.csv": ["case", "master", "alternate"],
                    "optimality_four_inputs.csv": ["case"]},
-        "figures": 6, "states": 8, "sigmas": 8, "min_reproduced": 150,
+        "figures": 6, "poles": 1, "states": 8, "sigmas": 8, "min_reproduced": 150,
         "points": {"/noise/deltaB": 1001},
         "entities": ["/I.i/mB/deltaB/sigma_lane", "/I.ii/deltaB/deltaE/states", "/noise/mE",
                      "/design"],
@@ -61,7 +62,7 @@ CHAPTERS = {
                    "switching_events.csv": ["experiment"],
                    "optimality.csv": ["scenario", "input", "output"],
                    "optimality_three_loops.csv": ["input", "output"]},
-        "figures": 18, "states": 24, "sigmas": 24, "min_reproduced": 400,
+        "figures": 18, "poles": 2, "states": 24, "sigmas": 24, "min_reproduced": 400,
         "points": {"/individual/light/d_delta": 3001},
         "entities": ["/switched/scenario1/mB/d_delta/sigma_lane", "/individual/heavy/d_omega",
                      "/design"],
@@ -81,7 +82,7 @@ CHAPTERS = {
                    "switching_search_7_3.csv": ["matrix", "plant", "A1 gain", "A2 gain",
                                                 "output", "T0 convention"],
                    "optimality.csv": ["case", "output"]},
-        "figures": 14, "states": 8, "sigmas": 8, "min_reproduced": 60,
+        "figures": 14, "poles": 1, "states": 8, "sigmas": 8, "min_reproduced": 60,
         "points": {"/designs/heavy/d_omega": 3001},
         "entities": ["/switched/caseI/d_delta/sigma_lane", "/designs/heavy/d_omega",
                      "/design"],
@@ -161,9 +162,11 @@ def test_outputs_exist_and_report_is_self_contained(fresh, chapter):
             "figures"} <= names
     assert len(list((out / "figures").glob("fig*.png"))) == spec["figures"]
     html = (out / "report.html").read_text()
-    # the thesis's figures, and the "how far from optimal" figure (J per law against the bound)
+    # the thesis's figures, the pole maps, and the "how far from optimal" figure (J per law
+    # against the bound)
     assert (out / "figures" / "optimality.png").exists()
-    assert html.count("data:image/png;base64,") == spec["figures"] + 1
+    assert len(list((out / "figures").glob("poles*.png"))) == spec["poles"]
+    assert html.count("data:image/png;base64,") == spec["figures"] + spec["poles"] + 1
     assert "http" not in html.split("<body>")[0]
 
 

@@ -542,6 +542,12 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
                       sliding_rtol=1e-11, engine="compiled", plant_states=None):
     """Two closed loops switched by ``σ = 1 if xᵀSx ≤ 0 else 2``, exactly.
 
+    Time always advances: a motion chosen at a surface state that advances no time there
+    (the scanner finds its mode leaving its region at once: a grazing or tangency the
+    first-derivative test of :func:`motion_after_surface` misjudged, a state at the cone's
+    vertex or edge where ``Sx ≈ 0``, a slide that exits where it entered) is not chosen
+    again at that state; the next candidate is decided by :func:`_next_untried`.
+
     Parameters
     ----------
     A1, A2 : array_like
@@ -577,11 +583,24 @@ def simulate_switched(A1, A2, S, C, x0, t_end, max_events=5000, label="",
         More than ``max_events`` events, a failed sliding integration, or a state from which
         no motion (either mode, sliding) advances time.
 
-    Time always advances: a motion chosen at a surface state that advances no time there
-    (the scanner finds its mode leaving its region at once: a grazing or tangency the
-    first-derivative test of :func:`motion_after_surface` misjudged, a state at the cone's
-    vertex or edge where ``Sx ≈ 0``, a slide that exits where it entered) is not chosen
-    again at that state; the next candidate is decided by :func:`_next_untried`.
+    Examples
+    --------
+    Switching between an LQR loop and the same loop with three times the gain lowers
+    ``J = ∫ x₁² dt`` below the LQR loop's alone:
+
+    >>> import numpy as np
+    >>> from pipeline.control.design import lqr_gain, closed_loop
+    >>> from pipeline.control.switching import switching_matrix
+    >>> A = np.array([[0.0, 1.0], [-1.0, -0.1]])
+    >>> B = np.array([[0.0], [1.0]])
+    >>> C = np.array([[1.0, 0.0]])
+    >>> K = lqr_gain(A, B, np.eye(2), np.eye(1))[0]
+    >>> A1, A2 = closed_loop(A, B, K), closed_loop(A, B, 3 * K)
+    >>> S = switching_matrix(A1, A2, C)[0]
+    >>> run = simulate_switched(A1, A2, S, C, [1.0, 0.0], 20.0)
+    >>> alone = simulate_linear(A1, C, [1.0, 0.0], 20.0)
+    >>> round(run.J, 4), round(alone.J, 4)
+    (0.7996, 0.8481)
     """
     _check_engine(engine)
     run = _Switching(A1, A2, S, C, x0, engine, plant_states, sliding_rtol)

@@ -12,14 +12,17 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from pipeline.replication import claims
 from pipeline.replication import compare
 from pipeline.replication import forensic
+from pipeline.replication import golden
 from pipeline.control import metrics
 from pipeline.runtime import progress
-from pipeline.present.artifacts import CSV_FLOAT, Artifacts
+from pipeline.present import figures
+from pipeline.present.artifacts import CSV_FLOAT, Artifacts, in_notebook
 from pipeline.errors import DataError
 from pipeline.io.model_file import load_models, require
 from pipeline.io.values import read_toml
@@ -88,6 +91,7 @@ class ChapterRun:
         self.name, self.script = name, script
         progress.set_context(name)
         self.model_file = options.model or ROOT / model_file
+        self.own_model = options.model is None      # the goldens are of the chapter's own
         self.printed_file = ROOT / printed_file
         default = f"{name}-{options.model.stem}" if options.model else name
         # `make notebooks` points this at notebooks/ so a notebook writes nothing elsewhere
@@ -125,6 +129,22 @@ class ChapterRun:
             "switching_events", switching_counts(responses),
             "Switches and sliding intervals of every switched run (exact simulator)",
             "pipeline.control.simulate.simulate_switched")
+
+    def add_pole_map(self, name, loops, title, caption, spread=10.0):
+        """A pole map (``figures/<name>.png``): the eigenvalues of each closed loop of
+        ``loops`` (``{label: A_cl}``), one marker per loop.
+
+        A pole more than ``spread`` times farther from the origin than the median pole would
+        squeeze the others into one point: it is left off the map and its value named in
+        the caption."""
+        poles = {label: np.linalg.eigvals(np.asarray(A, float)) for label, A in loops.items()}
+        drawn, far = split_far_poles(poles, spread)
+        if far:
+            caption += (f"; off the map (more than {spread:g}× the median pole's distance "
+                        f"from the origin): {', '.join(far)}")
+        self.artifacts.add_figure(name, figures.pole_map, (drawn, title), caption,
+                                  "numpy.linalg.eigvals of each closed loop, "
+                                  "pipeline.present.figures.pole_map")
 
     def finish(self, extra_definitions=""):
         """Write comparison, claims, tables, figures, recording and report; replace the old
@@ -172,6 +192,7 @@ class ChapterRun:
                     "from the recorded evidence, never by a note: "
                     "`pipeline.replication.compare.row_class`), the strict and lenient totals, "
                     "then the numbers not compared", verdict_column="")
+        front.text(self._golden_line(cmp, found))
         front.section("Printed against ours")
         front.grids(side_by_side(self.printed, cmp), GRID_LEGEND)
         report.blocks[:0] = front.blocks
@@ -183,7 +204,48 @@ class ChapterRun:
         print(f"{self.name}: {len(cmp)} printed numbers compared ({counts}; "
               f"{share_text(cmp)}); "
               f"outputs in {self.out.target}")
+        if in_notebook():
+            _show_front(front, self.out.target)
         return cmp
+
+    def _golden_line(self, cmp, found):
+        """Which tables and rows differ from ``tests/golden/<chapter>/`` (computed now)."""
+        where = Path("tests/golden") / self.name
+        if not self.own_model:
+            return (f"**Changed since the committed goldens:** not compared (`{where}` holds "
+                    "the tables of the chapter's own model file).")
+        if not (ROOT / where).is_dir():
+            return f"**Changed since the committed goldens:** not compared (no `{where}` here)."
+        tables = {f"{name}.csv": df for name, df in self.artifacts.tables.items()}
+        tables.update({"comparison.csv": cmp, "claims.csv": found})
+        return golden.sentence(golden.changes(ROOT / where, tables, CSV_FLOAT), where)
+
+
+def _show_front(front, base):
+    """A notebook's last output: the printed | ours grids and the scoreboard, then the
+    findings, so the notebook ends on what the chapter found."""
+    from IPython.display import HTML, display
+    sections = {}
+    for block in front.blocks:
+        if getattr(block, "level", None) == 2:
+            title = block.text
+        sections.setdefault(title, []).append(block)
+    order = ("Printed against ours", "Scoreboard", "Findings")
+    display(HTML(front.fragment(base, [b for name in order for b in sections[name]])))
+
+
+def split_far_poles(poles, spread):
+    """``(drawn, far)``: each loop's poles within ``spread`` × the median distance from the
+    origin (over every loop), and the others as ``"label value"`` texts."""
+    limit = spread * np.median(np.abs(np.concatenate(list(poles.values()))))
+    far = [f"{label} {shown_pole(p)}" for label, lam in poles.items()
+           for p in sorted(lam, key=lambda z: (z.real, z.imag)) if abs(p) > limit]
+    return {label: lam[np.abs(lam) <= limit] for label, lam in poles.items()}, far
+
+
+def shown_pole(p):
+    """A pole as a caption shows it: 4 significant digits, ``a ± bj`` for a complex one."""
+    return f"{p.real:.4g}" if p.imag == 0 else f"{p.real:.4g}{p.imag:+.4g}j"
 
 
 def experiment_name(key):
