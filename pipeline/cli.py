@@ -3,6 +3,7 @@
 ::
 
     python -m pipeline study FILE.toml [--out DIR]       # a study on your own system
+    python -m pipeline grids [FILE.toml] [--out DIR]     # a grid study with its fault runs
     python -m pipeline sweep FILE.toml [--out DIR] [--scheduler ADDRESS] [--workers N]
     python -m pipeline chapter6 [--model FILE] [--out DIR]
     python -m pipeline index                             # reports/index.html
@@ -92,6 +93,13 @@ def _parser():
                                         f"schema as data/models/{name}.toml)")
         ch.add_argument("--out", help=f"output folder (default reports/{name}, or "
                                       f"reports/{name}-<model file name> with --model)")
+    grids = add("grids", "the grid study (Kundur's two-area system, a UPFC on a tie line): "
+                         "designs, switched runs and fault runs on ANDES (reports/grids)",
+                "Run a grid study file (default data/studies/kundur_two_area.toml) with its "
+                "fault runs on the nonlinear grid; a few minutes.",
+                "python -m pipeline grids", "python -m pipeline grids --out /tmp/grids")
+    grids.add_argument("file", nargs="?", help="study file with [grid] and [[faults]]")
+    grids.add_argument("--out", help="output folder (default reports/grids)")
     physics = add("physics", "machine data to the thesis's models, and its designs through "
                              "a fault (reports/physics)",
                   "Build the thesis's linear models from machine and network data, compare "
@@ -140,16 +148,22 @@ def main(argv=None):
 
 
 def _run(args):
-    if args.command == "study":
+    if args.command in ("study", "grids"):
         from pipeline.runtime.outputs import OutputDir, writer
         from pipeline.study.file import load_study        # light: no numeric stack yet
+        if args.command == "grids":
+            args.file = args.file or str(ROOT / "data/studies/kundur_two_area.toml")
         study = load_study(args.file)                       # the whole file is checked here
         # The output folder is checked (and staged) before any computation.
-        out = OutputDir(Path(args.out) if args.out else
-                        ROOT / "reports" / "studies" / study.name,
-                        writer("study", args.file))
+        default = ROOT / "reports" / ("grids" if args.command == "grids" else
+                                      Path("studies") / study.name)
+        out = OutputDir(Path(args.out) if args.out else default,
+                        writer(args.command, args.file))
         from pipeline.study.run import run_study
         result = run_study(study, progress=True)
+        if getattr(study, "grid_faults", None) is not None:     # [[faults]] on a grid
+            from pipeline.study.grid_faults import run_grid_faults
+            result.faults = run_grid_faults(study, result, progress=True)
         result.write(out)
         print(f"study {study.name}: {len(result.runs)} runs; outputs in {out.target}")
         return 0

@@ -37,7 +37,7 @@ from pipeline.study.spec import MinSwitching
 METHODS = ("lqr", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
                  "loops", "law", "pairs", "experiments", "max_events", "grid",
-                 "devices", "units"},
+                 "devices", "units", "faults", "nonlinear"},
          "loop": {"point", "input", "inputs", "method", "rule", "Q", "R", "output", "poles",
                   "stages", "growth", "K"},
          "law": {"algorithm", "output", "partner"},
@@ -60,6 +60,10 @@ def parse_study(doc, path):
     if doc.get("schema") != 1:
         raise DataError(path, "schema", "missing or unsupported (expected 1)")
     _known(doc, "top", path, "")
+    plan = None
+    if "faults" in doc or "nonlinear" in doc:    # checked before the grid is linearized
+        from pipeline.physics.grid.study import fault_plan
+        plan = fault_plan(doc, path)
     points = {}
     if "grid" in doc:                  # points from a grid case (pipeline.physics.grid.study)
         from pipeline.physics.grid.study import grid_points
@@ -88,6 +92,8 @@ def parse_study(doc, path):
     if len(set(labels)) != len(labels):
         raise DataError(path, "pairs", "pair names must be unique (give each a name)")
     validate_study(study)
+    if plan is not None:
+        study.grid_faults = plan      # run by pipeline.study.grid_faults after the study
     return study
 
 

@@ -27,6 +27,10 @@ def write_study(result, out, script="python -m pipeline study"):
     art.report.text(_provenance(study))
     art.report.heading("Findings")
     art.report.text(_findings(perf))
+    faults = getattr(result, "faults", None)     # a grid study's fault runs, if any
+    if faults is not None:
+        from pipeline.study.grid_faults import fault_findings
+        art.report.text(fault_findings(faults))
     flagged = perf[~(perf.J_rel_error_estimate <= FLAG_THRESHOLD)]
     if len(flagged):                # J less accurate than the threshold: said, not hidden
         art.report.text("\n".join(
@@ -57,6 +61,9 @@ def write_study(result, out, script="python -m pipeline study"):
                   "pipeline.study.run_study", verdict_column="")
     _figures(result, art)
     _recording(result, art)
+    if faults is not None:
+        from pipeline.study.grid_faults import report_faults
+        report_faults(art, faults)
     art.report.heading("Definitions")
     art.report.text("\n".join(f"- **{k}** — {v}" for k, v in metrics.DEFINITIONS.items()) +
                     "\n- **J / best loop** — the switched run's J divided by the smaller J "

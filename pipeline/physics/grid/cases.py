@@ -139,7 +139,8 @@ def idle_settings(ss, line, mB=0.05, Vdc=2.0):
 
 
 def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1",
-             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None, prepare=None, pll=None):
+             addfile=None, sh=1.0, se=1.0, Cdc=None, rotor=None, prepare=None, pll=None,
+             before_setup=None):
     """Case ``name`` (bundled or a file) with a UPFC on ``line``, solved and initialized.
 
     ``settings`` = ``(mE0, dE0, mB0, dB0)``; by default :func:`idle_settings` of the case's
@@ -150,7 +151,8 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
     the sending bus (``UPFCP``); else the network frame; ``prepare(ss)``: called on the set-up case before
     each power flow (e.g. :func:`pipeline.physics.grid.study.scale`). With ``Cdc`` the power
     flow also solves the shunt angle ``dE`` for no power into the DC link (``dcpf = 1``):
-    only then is the point an equilibrium.
+    only then is the point an equilibrium. ``before_setup(ss)``: called once the UPFC is
+    added, before set-up (to add a fault, a controller: :mod:`pipeline.physics.grid.faults`).
 
     The case is loaded twice: its own power flow gives the idle settings, then the case
     with the UPFC is solved. (Solving one system again after switching the UPFC on crashes
@@ -176,6 +178,8 @@ def add_upfc(name, line, *, xE=0.1, Vdc=2.0, mB=0.05, settings=None, idx="UPFC_1
         ss.add("UPFCR", dict(idx=f"{idx}_R", upfc=idx, syn=rotor))
     if Cdc is not None:
         ss.add("UPFCDC", dict(idx=f"{idx}_DC", upfc=idx, Cdc=Cdc))
+    if before_setup is not None:
+        before_setup(ss)
     ss.setup()
     if prepare is not None:
         prepare(ss)

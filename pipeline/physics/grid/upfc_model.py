@@ -47,7 +47,7 @@ __all__ = ["MODULE", "MODEL_NAMES", "register", "registered", "pycode_path", "mo
            "new_system"]
 
 MODULE = "pipeline_grid_upfc"          # the name our models' module has under andes.models
-MODEL_NAMES = ("UPFC", "UPFCR", "UPFCP", "UPFCDC")
+MODEL_NAMES = ("UPFC", "UPFCR", "UPFCP", "UPFCDC", "SWCTRL")   # SWCTRL: controller_model
 _CLASSES = None
 _PYCODE = None
 
@@ -200,7 +200,9 @@ def _build():
             self.vdc = ExtAlgeb(model="UPFC", src="vdc", indexer=self.upfc,
                                 e_str="u * (vc - Vdc)")
 
-    return {"UPFC": UPFC, "UPFCR": UPFCR, "UPFCP": UPFCP, "UPFCDC": UPFCDC}
+    from pipeline.physics.grid import controller_model
+    return {"UPFC": UPFC, "UPFCR": UPFCR, "UPFCP": UPFCP, "UPFCDC": UPFCDC,
+            **controller_model.build()}
 
 
 def model_classes():
@@ -248,8 +250,12 @@ def register():
 
 
 def _source_tag():
-    with open(__file__, "rb") as fh:
-        return hashlib.md5(fh.read()).hexdigest()[:10]
+    from pipeline.physics.grid import controller_model
+    digest = hashlib.md5()
+    for path in (__file__, controller_model.__file__):     # both define models
+        with open(path, "rb") as fh:
+            digest.update(fh.read())
+    return digest.hexdigest()[:10]
 
 
 def _use_pycode(path):
