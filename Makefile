@@ -8,7 +8,7 @@ LIB    := $(wildcard pipeline/*.py pipeline/*/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
-.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench
+.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench grids
 
 EXAMPLE := reports/studies/two_points/report.html
 # ANDES, the peer simulator of the cross-checks (tests and the physics study); defined
@@ -98,6 +98,14 @@ $(EXAMPLE): $(STAMP) $(LIB) data/studies/two_points.toml
 	@echo "[study] data/studies/two_points.toml"
 	$(PY) -m pipeline study data/studies/two_points.toml
 
+# The grid study (Kundur's two-area system, a UPFC on a tie line, on ANDES): the designs, the
+# linear switched runs and the fault runs on the nonlinear grid with their CCTs. A few
+# minutes on two cores, so not part of `make all`.
+grids: reports/grids/report.html
+reports/grids/report.html: $(STAMP) $(PEERS) $(LIB) data/studies/kundur_two_area.toml
+	@echo "[grids] reports/grids"
+	$(PY) -m pipeline grids
+
 # A sweep on Dask (a LocalCluster on this machine's cores; SCHEDULER=tcp://host:8786 for an
 # existing cluster). The default grid takes about 20 s here.
 SWEEP ?= data/sweeps/default.toml
@@ -114,4 +122,4 @@ bench: $(STAMP)
 	$(PY) bench/benchmark.py
 
 clean:
-	rm -rf reports/chapter* reports/.chapter* reports/studies reports/physics reports/sweeps reports/index.html reports/README.md notebooks/
+	rm -rf reports/chapter* reports/.chapter* reports/studies reports/grids reports/physics reports/sweeps reports/index.html reports/README.md notebooks/

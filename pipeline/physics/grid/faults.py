@@ -14,6 +14,7 @@ simulation fails to converge.
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -129,15 +130,22 @@ def run_fault(ss, law, mode, t_end, *, step=0.01, machines=("GENROU_1", "GENROU_
     cfg = ss.TDS.config
     cfg.tf, cfg.fixt, cfg.tstep, cfg.shrinkt, cfg.no_tqdm, cfg.criteria = \
         float(t_end), 1, float(step), 0, 1, 1
+    andes_log = logging.getLogger("andes")
+    level = andes_log.level
+    andes_log.setLevel(logging.CRITICAL)    # an unstable run is a result here, not an error
     c0, w0 = time.process_time(), time.perf_counter()
-    ss.TDS.run()
+    try:
+        ss.TDS.run()
+    finally:
+        andes_log.setLevel(level)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     t = np.asarray(ss.dae.ts.t, float)
     ia, ib = (ss.GENROU.idx.v.index(m) for m in machines)
     x = np.asarray(ss.dae.ts.x)
     y = x[:, int(ss.GENROU.omega.a[ia])] - x[:, int(ss.GENROU.omega.a[ib])]
     t_reached = float(t[-1])
-    stable = t_reached >= t_end - 1e-6      # ANDES stops early on its criterion or failure
+    # ANDES stops early on its criterion (busted) or when the step cannot converge
+    stable = t_reached >= t_end - 1e-6 and not getattr(ss.TDS, "busted", False)
     log = np.array([r[:9] for r in rec.log], float).reshape(-1, 9)
     hits = sum(1 for r in rec.log if r[9])
     lim = np.array([getattr(ss.SWCTRL, f"l{v}").v[0] for v in ("mE", "dE", "mB", "dB")])
