@@ -194,3 +194,13 @@ def test_short_fault_run_with_the_switched_controller_in_andes(kundur_law):
     # the UPFC's mB at the end is mB0 plus the last sample's Δu, limited to ±0.05
     assert ss.UPFC.mB.v[0] == pytest.approx(0.05 + np.clip(log[-1, 5], -0.05, 0.05), abs=1e-9)
     assert not np.allclose(sw.y, np.interp(sw.t, off.t, off.y))  # the control acts
+
+
+def test_the_damping_fit_finds_a_known_mode_beside_a_faster_one():
+    from pipeline.physics.grid.faults import fit_mode
+    t = np.linspace(0.0, 10.0, 1001)
+    y = 0.3 + 0.01 * t + np.exp(-0.3 * t) * np.cos(2 * np.pi * 0.65 * t + 1.0) \
+        + 0.2 * np.exp(-t) * np.cos(2 * np.pi * 1.1 * t)
+    fit = fit_mode(t, y, 2.0)
+    assert fit["f_hz"] == pytest.approx(0.65, abs=2e-3)
+    assert fit["sigma"] == pytest.approx(-0.3, abs=0.01) and fit["r2"] > 0.99

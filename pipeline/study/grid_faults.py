@@ -259,9 +259,10 @@ def plan_text(plan):
         f"II's S for y = ω_{plan.machines[0]} − ω_{plan.machines[1]}), hysteresis band "
         f"{c.band:g}·ΔxᵀΔx, minimum dwell {c.dwell:g} s, holds Δu = −K_σΔx; {lim}; current "
         f"limits IEmax = {c.IEmax:g}, IBmax = {c.IBmax:g} pu (0: none).",
-        "- Damping: y on [t_clear + 1 s, horizon] fitted by least squares with "
-        "c0 + c1·t + a·e^{σt}·cos(ωt + φ) (started at the periodogram's peak in 0.3–1.2 Hz); "
-        "ζ = −σ/|σ + jω|.",
+        "- Damping of the inter-area mode: y on [t_clear + 1 s, horizon] fitted by least "
+        "squares with c0 + c1·t + a·e^{σt}·cos(ωt + φ), ω kept in 0.4–0.9 Hz (started at the "
+        "periodogram's peak there); ζ = −σ/|σ + jω|; fit_r2 says how much of y the one mode "
+        "explains.",
         f"- Stability (runs and CCT): ANDES's criterion, rotor-angle spread below 180° "
         f"(and the simulation converging) up to the horizon; CCT judged "
         f"{plan.cct_horizon:g} s after the fault's start, bisection from [0, "

@@ -171,11 +171,15 @@ def point_settings(case, line, load=1.0, generation=None, *, mB=0.05, Vdc=2.0,
     return idle_settings(solve(base, str(case)), line, mB=mB, Vdc=Vdc)
 
 
-def fit_mode(t, y, t_from, band=(0.3, 1.2)):
-    """The dominant mode of ``y`` on ``t ≥ t_from`` by least squares:
-    ``y ≈ c0 + c1 t + a e^{σ t} cos(ω t + φ)``, started from the periodogram's peak in
-    ``band`` (Hz) and σ = 0. Returns ``{f_hz, sigma, zeta, r2}`` (``r2``: share of y's
-    variance about the trend that the fit explains)."""
+INTER_AREA_BAND = (0.4, 0.9)    # Hz: where the inter-area mode is sought (Kundur: 0.65 Hz)
+
+
+def fit_mode(t, y, t_from, band=INTER_AREA_BAND):
+    """The mode of ``y`` in ``band`` (Hz) on ``t ≥ t_from`` by least squares:
+    ``y ≈ c0 + c1 t + a e^{σ t} cos(ω t + φ)`` with ω kept in ``band``, started from the
+    periodogram's peak there and σ = 0 (four starting phases, the best kept). Returns
+    ``{f_hz, sigma, zeta, r2}`` (``r2``: the share of y's variance about its linear trend
+    that the fit explains: low where other modes or saturation shape y)."""
     from scipy.optimize import least_squares
     keep = t >= t_from
     tt, yy = t[keep] - t_from, y[keep]
@@ -194,10 +198,14 @@ def fit_mode(t, y, t_from, band=(0.3, 1.2)):
     def resid(p):
         c0, c1, a, s, w, ph = p
         return c0 + c1 * tt + a * np.exp(s * tt) * np.cos(w * tt + ph) - yy
+    w_lo, w_hi = 2 * math.pi * band[0], 2 * math.pi * band[1]
+    lower = [-np.inf, -np.inf, 0.0, -10.0, w_lo, -2 * math.pi]
+    upper = [np.inf, np.inf, np.inf, 10.0, w_hi, 4 * math.pi]
     best = None
     for ph in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):     # deterministic restarts
-        sol = least_squares(resid, [float(yy.mean()), 0.0, amp, 0.0, 2 * math.pi * f0, ph],
-                            method="lm", max_nfev=4000)
+        start = [float(yy.mean()), 0.0, amp, 0.0, min(max(2 * math.pi * f0, w_lo), w_hi), ph]
+        sol = least_squares(resid, start, bounds=(lower, upper), method="trf",
+                            max_nfev=4000)
         if best is None or sol.cost < best.cost:
             best = sol
     c0, c1, a, s, w, _ = best.x
@@ -205,7 +213,7 @@ def fit_mode(t, y, t_from, band=(0.3, 1.2)):
     var = float(np.sum((yy - np.polyval(np.polyfit(tt, yy, 1), tt)) ** 2))
     r2 = 1.0 - 2 * best.cost / var if var > 0 else math.nan
     w = abs(w)
-    return {"f_hz": w / (2 * math.pi), "sigma": float(s),
+    return {"f_hz": float(w / (2 * math.pi)), "sigma": float(s),
             "zeta": float(-s / math.hypot(s, w)), "r2": float(r2),
             "amplitude": float(abs(a)), "trend_rms": float(np.sqrt(np.mean(trend ** 2)))}
 
