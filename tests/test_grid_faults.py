@@ -204,3 +204,12 @@ def test_the_damping_fit_finds_a_known_mode_beside_a_faster_one():
     fit = fit_mode(t, y, 2.0)
     assert fit["f_hz"] == pytest.approx(0.65, abs=2e-3)
     assert fit["sigma"] == pytest.approx(-0.3, abs=0.01) and fit["r2"] > 0.99
+
+
+def test_the_log_decrement_of_a_known_swing():
+    from pipeline.physics.grid.faults import decrement
+    t = np.linspace(0.0, 10.0, 1001)
+    y = 0.3 + 0.01 * t + np.exp(-0.3 * t) * np.cos(2 * np.pi * 0.65 * t + 1.0)
+    dec = decrement(t, y, 2.0)
+    assert dec["sigma"] == pytest.approx(-0.3, abs=0.02)
+    assert dec["f_hz"] == pytest.approx(0.65, abs=0.01) and dec["extrema"] >= 8

@@ -135,10 +135,12 @@ def run_grid_faults(study, result, progress=False):
 
 
 def _row(point, fault_name, fault, system, r):
-    fit = r.mode_fit or {}
+    fit, dec = r.mode_fit or {}, r.decay or {}
     return {"point": point, "fault": fault_name, "system": system[0], "kind": system[1],
             "pair": system[2] or "", "stable": r.stable, "t_reached_s": r.t_reached,
-            "J": r.J, "zeta": fit.get("zeta", np.nan), "f_hz": fit.get("f_hz", np.nan),
+            "J": r.J, "zeta": dec.get("zeta", np.nan), "f_hz": dec.get("f_hz", np.nan),
+            "decrement_r2": dec.get("r2", np.nan), "extrema": dec.get("extrema", 0),
+            "zeta_fit": fit.get("zeta", np.nan), "f_fit_hz": fit.get("f_hz", np.nan),
             "fit_r2": fit.get("r2", np.nan), "switches": r.switches,
             "max_iE_pu": r.max_iE, "max_iB_pu": r.max_iB, "limit_hits": r.limit_hits,
             "saturated_samples": r.saturated, "max_du_asked": r.du_max,
@@ -173,7 +175,8 @@ def fault_findings(faults):
                        else "does not damp the inter-area mode better than the better loop")
             lines.append(
                 f"- **{f}** (from {p}): switching between "
-                f"{' and '.join(r['system'] for r in loops)} {verdict}: ζ = {sw['zeta']:.3f} "
+                f"{' and '.join(r['system'] for r in loops)} {verdict} (log decrement of "
+                f"ω_a − ω_b, R² {sw['decrement_r2']:.2f}): ζ = {sw['zeta']:.3f} "
                 "switched against " + ", ".join(f"{r['system']} {r['zeta']:.3f}" for r in loops)
                 + f" ({NO_CONTROL}: {none:.3f}); J = {sw['J']:.3g}, "
                 f"{sw['J / best loop']:.3f} × the better loop's; {sw['switches']} switches.")
@@ -204,9 +207,9 @@ def report_faults(art, faults):
     art.report.heading("Through faults on the nonlinear grid")
     art.report.text(c)
     art.add_table("fault_runs", faults.runs, "Fault runs on the nonlinear grid (ANDES): J = "
-                  "∫y² dt of y = ω_a − ω_b from t = 0 to the horizon, the inter-area mode's "
-                  "damping ζ and frequency from a fitted decay of y (fit_r2: the share of "
-                  "y's variance the fit explains), switches, the largest converter currents",
+                  "∫y² dt of y = ω_a − ω_b from t = 0 to the horizon, the inter-area swing's "
+                  "damping ζ and frequency by its log decrement (zeta_fit, fit_r2: by a "
+                  "one-mode fit), switches, the largest converter currents",
                   "pipeline.study.grid_faults.run_grid_faults", verdict_column="")
     if faults.cct is not None:
         art.add_table("fault_cct", faults.cct, "Critical clearing times by bisection (cct_s: "
@@ -259,10 +262,13 @@ def plan_text(plan):
         f"II's S for y = ω_{plan.machines[0]} − ω_{plan.machines[1]}), hysteresis band "
         f"{c.band:g}·ΔxᵀΔx, minimum dwell {c.dwell:g} s, holds Δu = −K_σΔx; {lim}; current "
         f"limits IEmax = {c.IEmax:g}, IBmax = {c.IBmax:g} pu (0: none).",
-        "- Damping of the inter-area mode: y on [t_clear + 1 s, horizon] fitted by least "
-        "squares with c0 + c1·t + a·e^{σt}·cos(ωt + φ), ω kept in 0.4–0.9 Hz (started at the "
-        "periodogram's peak there); ζ = −σ/|σ + jω|; fit_r2 says how much of y the one mode "
-        "explains.",
+        "- Damping of the inter-area swing (zeta, used in the findings): the logarithmic "
+        "decrement of y on [t_clear + 1 s, horizon]: the extrema of y about its linear trend "
+        "(at least 0.56 s apart), a least-squares line through log|extremum| against time "
+        "(slope σ; decrement_r2 its R²), the frequency from their spacing, ζ = −σ/|σ + jω|. "
+        "Beside it (zeta_fit): a least-squares fit of c0 + c1·t + a·e^{σt}·cos(ωt + φ) with "
+        "ω in 0.4–0.9 Hz; fit_r2 says how much of y that one mode explains (low where the "
+        "limited control or other modes shape y).",
         f"- Stability (runs and CCT): ANDES's criterion, rotor-angle spread below 180° "
         f"(and the simulation converging) up to the horizon; CCT judged "
         f"{plan.cct_horizon:g} s after the fault's start, bisection from [0, "

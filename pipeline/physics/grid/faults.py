@@ -4,8 +4,9 @@
 
 Per run (:func:`run_fault`): the output ``y = ω_a − ω_b`` (the speed difference of two
 machines in different areas: the inter-area swing), ``J = ∫ y² dt`` from the fault to the
-end, the inter-area mode's damping from a fitted decay of ``y`` (:func:`fit_mode`), σ's
-switch count, the largest converter currents and the samples that hit a current limit.
+end, the inter-area mode's damping from the logarithmic decrement of ``y``'s swing
+(:func:`decrement`) and from a one-mode least-squares fit (:func:`fit_mode`), σ's switch
+count, the largest converter currents and the samples that hit a current limit.
 :func:`critical_clearing_time` bisects the fault duration for the CCT.
 
 Stability criterion: ANDES's own (``[TDS].criteria``): the run is unstable when the spread
@@ -24,7 +25,7 @@ import numpy as np
 from pipeline.physics.grid.errors import GridError
 
 __all__ = ["GridFault", "Controller", "FaultRun", "fault_case", "run_fault", "fit_mode",
-           "critical_clearing_time", "speed_difference_row", "point_settings"]
+           "critical_clearing_time", "speed_difference_row", "point_settings", "decrement"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,7 @@ class FaultRun:
     wall_s: float
     du_max: float = 0.0            # largest |Δu| asked for (before the limiter)
     saturated: int = 0             # samples where some |Δu| was limited
+    decay: dict = field(default_factory=dict)   # decrement(): the swing's log decrement
 
 
 def fault_case(case, line, device, fault, *, controller=Controller(), settings=None,
@@ -153,11 +155,13 @@ def run_fault(ss, law, mode, t_end, *, step=0.01, machines=("GENROU_1", "GENROU_
     sig = log[:, [0, 1]]
     switches = int(np.count_nonzero(np.diff(sig[:, 1]))) if len(sig) > 1 else 0
     fit = fit_mode(t, y, fit_from) if (fit_from is not None and stable) else {}
+    dec = decrement(t, y, fit_from) if (fit_from is not None and stable) else {}
     return FaultRun(mode, stable, t_reached, t, y, float(np.trapezoid(y ** 2, t)), switches,
                     float(np.sqrt(np.nanmax(log[:, 7]))) if len(log) else math.nan,
                     float(np.sqrt(np.nanmax(log[:, 8]))) if len(log) else math.nan,
                     hits, sig, fit, cpu, wall,
-                    float(np.max(np.abs(log[:, 3:7]))) if len(log) else 0.0, saturated)
+                    float(np.max(np.abs(log[:, 3:7]))) if len(log) else 0.0, saturated,
+                    dec)
 
 
 def point_settings(case, line, load=1.0, generation=None, *, mB=0.05, Vdc=2.0,
@@ -216,6 +220,35 @@ def fit_mode(t, y, t_from, band=INTER_AREA_BAND):
     return {"f_hz": float(w / (2 * math.pi)), "sigma": float(s),
             "zeta": float(-s / math.hypot(s, w)), "r2": float(r2),
             "amplitude": float(abs(a)), "trend_rms": float(np.sqrt(np.mean(trend ** 2)))}
+
+
+def decrement(t, y, t_from, band=INTER_AREA_BAND):
+    """The damping of ``y``'s swing on ``t ≥ t_from`` by its logarithmic decrement: the
+    extrema of ``y`` about its linear trend (at least half a period of ``band``'s upper
+    frequency apart), a least-squares line through log|extremum| against time (slope σ),
+    the frequency from their mean spacing (half a period). Returns ``{zeta, sigma, f_hz,
+    r2, extrema}`` (``r2`` of the line; empty with fewer than 4 extrema)."""
+    from scipy.signal import find_peaks
+    keep = t >= t_from
+    tt, yy = t[keep], y[keep]
+    if len(tt) < 20:
+        return {}
+    tu = np.linspace(tt[0], tt[-1], len(tt))
+    yu = np.interp(tu, tt, yy)
+    yd = yu - np.polyval(np.polyfit(tu, yu, 1), tu)
+    gap = max(1, int(0.5 / band[1] / (tu[1] - tu[0])))
+    idx = np.sort(np.concatenate([find_peaks(yd, distance=gap)[0],
+                                  find_peaks(-yd, distance=gap)[0]]))
+    if len(idx) < 4:
+        return {}
+    te, amp = tu[idx], np.log(np.abs(yd[idx]))
+    slope, icpt = np.polyfit(te, amp, 1)
+    res = amp - (slope * te + icpt)
+    var = float(np.sum((amp - amp.mean()) ** 2))
+    w = math.pi / float(np.mean(np.diff(te)))
+    return {"zeta": float(-slope / math.hypot(slope, w)), "sigma": float(slope),
+            "f_hz": w / (2 * math.pi), "r2": 1.0 - float(np.sum(res ** 2)) / var
+            if var > 0 else math.nan, "extrema": int(len(idx))}
 
 
 def critical_clearing_time(make_case, law, mode, *, horizon=5.0, lo=0.0, hi=0.5,
