@@ -213,3 +213,27 @@ def test_the_log_decrement_of_a_known_swing():
     dec = decrement(t, y, 2.0)
     assert dec["sigma"] == pytest.approx(-0.3, abs=0.02)
     assert dec["f_hz"] == pytest.approx(0.65, abs=0.01) and dec["extrema"] >= 8
+
+
+def test_fault_findings_are_computed_from_the_tables():
+    import pandas as pd
+    from pipeline.physics.grid.faults import Controller
+    from pipeline.study.grid_faults import GridFaultResult, fault_findings, _ratio
+    rows = [dict(point="heavy", fault="f", system=s, kind=k, pair=p, stable=True, J=J,
+                 zeta=z, decrement_r2=r2, switches=n, max_iE_pu=1.0, max_iB_pu=2.0,
+                 limit_hits=0)
+            for s, k, p, J, z, r2, n in (("no control", "none", "", 4.0, 0.01, 0.9, 0),
+                                         ("a", "loop", "a/b", 2.0, 0.05, 0.9, 0),
+                                         ("b", "loop", "a/b", 3.0, 0.04, 0.9, 0),
+                                         ("a/b", "switched", "a/b", 1.0, 0.07, 0.5, 9))]
+    table = pd.DataFrame(rows)
+    _ratio(table, {"a/b": ("a", "b", None)})
+    plan = types.SimpleNamespace(controller=Controller(), cct_horizon=5.0,
+                                 cct_resolution=0.005)
+    text = fault_findings(GridFaultResult(plan, table, None, {}, {}))
+    assert "damps the inter-area mode better than either loop alone" in text
+    assert "0.500 × the better loop's" in text and "9 switches" in text
+    assert "weak estimate" in text and "down to 0.50" in text
+    table.loc[table.system == "a/b", "zeta"] = 0.03
+    text = fault_findings(GridFaultResult(plan, table, None, {}, {}))
+    assert "does not damp the inter-area mode better" in text

@@ -23,6 +23,7 @@ from pipeline.runtime.parallel import in_parallel
 __all__ = ["GridFaultResult", "run_grid_faults", "fault_findings", "report_faults"]
 
 NO_CONTROL = "no control"
+FIRM_R2 = 0.8          # a damping estimate whose decrement line explains less is called weak
 
 
 @dataclass
@@ -173,10 +174,13 @@ def fault_findings(faults):
             better = bool(sw["stable"] and math.isfinite(sw["zeta"]) and sw["zeta"] > best)
             verdict = ("damps the inter-area mode better than either loop alone" if better
                        else "does not damp the inter-area mode better than the better loop")
+            r2 = min(r["decrement_r2"] for r in [sw, *loops])
+            weak = (f"; a weak estimate: the decrement's R² is down to {r2:.2f} (< "
+                    f"{FIRM_R2:g}), J is the firmer measure" if not r2 >= FIRM_R2 else "")
             lines.append(
                 f"- **{f}** (from {p}): switching between "
                 f"{' and '.join(r['system'] for r in loops)} {verdict} (log decrement of "
-                f"ω_a − ω_b, R² {sw['decrement_r2']:.2f}): ζ = {sw['zeta']:.3f} "
+                f"ω_a − ω_b{weak}): ζ = {sw['zeta']:.3f} "
                 "switched against " + ", ".join(f"{r['system']} {r['zeta']:.3f}" for r in loops)
                 + f" ({NO_CONTROL}: {none:.3f}); J = {sw['J']:.3g}, "
                 f"{sw['J / best loop']:.3f} × the better loop's; {sw['switches']} switches.")
