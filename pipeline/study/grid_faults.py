@@ -192,8 +192,8 @@ def fault_findings(faults):
     hits = int(t.limit_hits.sum())
     lines.append(f"- Converter currents: at most {t.max_iE_pu.max():.2f} pu (shunt) and "
                  f"{t.max_iB_pu.max():.2f} pu (series) over all runs; "
-                 + (f"{hits} samples found a current above its limit (the controller held "
-                    "Δu = 0 there)." if (plan.controller.IEmax or plan.controller.IBmax)
+                 + (f"{hits} samples found a current above its limit (that converter's Δu "
+                    "held at 0 there)." if (plan.controller.IEmax or plan.controller.IBmax)
                     else "no current limit set (IEmax = IBmax = 0): reported, not enforced."))
     return "\n".join(lines)
 
