@@ -54,9 +54,8 @@ def test_examples_exist_where_a_reader_starts():
 # Marks a numpydoc docstring leaves in pdoc's page when it is written so pdoc misreads it:
 # an inline literal broken over two lines, an rST role pdoc does not know.
 LEFTOVER = re.compile(r"``|:(func|class|mod|meth|attr|data|obj):`")
-# optimality.py's module docstring breaks two inline literals over lines (its lines 20-22);
-# the file is being reworked elsewhere: strict, so the mark must go once it is fixed.
-BROKEN = {"pipeline.control.optimality": "inline literals broken over lines (lines 20-22)"}
+# Modules whose page is known to show such marks (strict: a fixed one must leave the list).
+BROKEN = {}
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +103,7 @@ def prose_in_lists(module):
     return bad
 
 
-BROKEN_LISTS = {"pipeline.control.optimality": "lower_bound: a paragraph after Returns"}
+BROKEN_LISTS = {}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(

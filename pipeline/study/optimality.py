@@ -1,4 +1,4 @@
-"""The "how far from optimal" section of a report (issue 20) — a chapter's, a study's, a
+"""The "how far from optimal" section of a report — a chapter's, a study's, a
 sweep's: the gap table of its switched experiments and its one-sentence summary.
 
 Each row is :func:`pipeline.control.optimality.gap_row` of one (pair of loops, x₀, output):

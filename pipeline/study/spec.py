@@ -132,7 +132,7 @@ class MinSwitching:
 
 @dataclass(frozen=True)
 class LyapunovMetzler:
-    """The Lyapunov–Metzler law (Geromel & Colaneri; issue 20): Pᵢ ≻ 0 with
+    """The Lyapunov–Metzler law (Geromel & Colaneri): Pᵢ ≻ 0 with
     ``AᵢᵀPᵢ + PᵢAᵢ + γ(Pⱼ − Pᵢ) + CᵀC ⪯ 0``, σ = argminᵢ xᵀPᵢx (S = P₁ − P₂), γ by a line search
     minimising the guaranteed cost ``minᵢ x₀ᵀPᵢx₀`` from each experiment's start, which the
     study reports (``pipeline.control.optimality.lyapunov_metzler``). ``output`` as for
@@ -146,7 +146,7 @@ class LyapunovMetzler:
 
 @dataclass(frozen=True)
 class ValueIteration:
-    """The numerically optimal law (issue 20): value iteration over a minimum of quadratics
+    """The numerically optimal law: value iteration over a minimum of quadratics
     (``pipeline.control.optimality.value_iteration``), switching on a grid of ``h`` seconds
     between the two loops and their Filippov midpoint, simulated exactly by its own
     stretches. Needs both motions to tend to 0 (no step disturbance). ``output`` as for

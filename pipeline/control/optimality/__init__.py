@@ -1,6 +1,6 @@
 """How far from optimal is a switching law? Certified lower bounds and better laws.
 
-The problem (issue 20): closed loops ``dx/dt = Aᵢ x`` (i = 1…N), ``y = C x``,
+The problem: closed loops ``dx/dt = Aᵢ x`` (i = 1…N), ``y = C x``,
 ``J(x₀, σ) = ∫₀^∞ yᵀy dt`` for any switching signal σ (Filippov sliding included) whose state
 tends to 0. ``J*(x₀)`` is the infimum over σ.
 
@@ -17,8 +17,9 @@ program (cvxpy, the bundled Clarabel interior-point solver) and then *certifies*
    positive scaling of each LMI) and the objective normalised by ``|z₀|²``.
 2. The SDP asks for ``Lᵢ ⪰ τ·‖…‖ I`` with a small margin τ so its solution is interior.
 3. Check: ``L̂ᵢ = fl(ÃᵢᵀP̃ + P̃Ãᵢ + C̃ᵀC̃)`` and ``λ_min(L̂ᵢ)`` by ``numpy.linalg.eigvalsh``
-   must be at least ``e_round + e_eig``, where ``e_round = γ_{n+3}(2‖|Ãᵢ|ᵀ|P̃|‖_F +
-   2‖|C̃|ᵀ|C̃|‖_F)`` bounds the rounding in forming L̂ᵢ (γ_k = ku/(1−ku), u = 2⁻⁵³) and
+   must be at least ``e_round + e_eig``, where
+   ``e_round = γ_{n+3}(2‖|Ãᵢ|ᵀ|P̃|‖_F + 2‖|C̃|ᵀ|C̃|‖_F)``
+   bounds the rounding in forming L̂ᵢ (γ_k = ku/(1−ku), u = 2⁻⁵³) and
    ``e_eig = 10·n·u·‖L̂ᵢ‖_F`` the eigensolver's (backward stable: an O(n)·u·‖L‖ perturbation,
    Weyl). By Weyl's inequality the exact ``Lᵢ(P̃)`` is then positive semidefinite.
 4. If the check fails, back off towards a strictly feasible ``P̃₀`` (the Chebyshev centre of
@@ -42,8 +43,9 @@ way, doubling the horizon until the bracket is narrow.
   two loops the surface is ``xᵀ(P₁ − P₂)x = 0`` and ``S = P₁ − P₂`` is the simulator's rule.
   ``dV/dt = −yᵀy`` inside each region; while sliding, both fields push into the surface,
   which gives ``dV/dt < −yᵀy``. So it never does worse than the best single loop.
-* Lyapunov–Metzler (Geromel & Colaneri 2006): Pᵢ ≻ 0 with ``AᵢᵀPᵢ + PᵢAᵢ + γ(Pⱼ − Pᵢ) +
-  CᵀC ⪯ 0`` (two loops, the Metzler matrix with equal rates γ ≥ 0), the same argmin law, and
+* Lyapunov–Metzler (Geromel & Colaneri 2006): Pᵢ ≻ 0 with
+  ``AᵢᵀPᵢ + PᵢAᵢ + γ(Pⱼ − Pᵢ) + CᵀC ⪯ 0`` (two loops, the Metzler matrix with equal rates
+  γ ≥ 0), the same argmin law, and
   the guaranteed cost ``minᵢ x₀ᵀPᵢx₀`` (:func:`lyapunov_metzler`); γ = 0 is min-switching.
 * The DP law (:mod:`~pipeline.control.optimality.value_iteration`): value iteration over a
   minimum of quadratics (homogeneity: J*(λx) = λ²J*(x)), exact mode propagation, switching

@@ -22,9 +22,9 @@ class SampledRun:
 
 
 def min_switching_sampled(As, C, x0, t_end, h):
-    """Min-switching among N loops, σ held over each step of length h: ``σₖ = argminᵢ
-    x(kh)ᵀPᵢx(kh)``, the state propagated exactly (``e^{Aᵢh}``) and J by Van Loan's
-    ``W(h)`` per step, so the only error is the sampling of σ (a chattering step where the
+    """Min-switching among N loops, σ held over each step of length h:
+    ``σₖ = argminᵢ x(kh)ᵀPᵢx(kh)``, the state propagated exactly (``e^{Aᵢh}``) and J by
+    Van Loan's ``W(h)`` per step, so the only error is the sampling of σ (a chattering step where the
     continuous law slides). Its size is measured, not assumed: :func:`min_switching_N` runs
     h, h/2, h/4 and reports the spread."""
     from pipeline.control.simulate import output_energy_matrix
