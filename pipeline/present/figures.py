@@ -5,6 +5,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 import numpy as np  # noqa: E402
 
 LABELS = {"d_delta": "Δδ (rad)", "d_omega": "Δω (pu)", "d_Eq": "ΔE'q", "d_Efd": "ΔEfd"}
@@ -64,7 +65,8 @@ def response_grid(panels, t, t_show, title, ncols=2, units=None):
     ``units`` ``{state: unit}`` names the y axes' units (see :func:`label_of`)."""
     n = len(panels)
     nrows = (n + ncols - 1) // ncols
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 2.3 * nrows), squeeze=False)
+    fig, axes = _blank("response", nrows, ncols, (4.2 * ncols, 2.3 * nrows),
+                       dict(top=0.62))
     mask = _shown(t, t_show)
     for ax, (subtitle, state, curves) in zip(axes.flat, panels):
         # The switched run dashed on top, so the solid loops under it stay visible.
@@ -82,13 +84,13 @@ def response_grid(panels, t, t_show, title, ncols=2, units=None):
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(title)
-    fixed_margins(fig, nrows, ncols, top=0.62)
     return fig
 
 
 def sigma_grid(panels, t, t_show, title):
     """Switching signals; each panel is ``(subtitle, sigma)``; sliding shows as 1 + γ."""
-    fig, axes = plt.subplots(len(panels), 1, figsize=(6.0, 1.6 * len(panels)), squeeze=False)
+    fig, axes = _blank("sigma", len(panels), 1, (6.0, 1.6 * len(panels)),
+                       dict(left=0.5, hgap=0.5, top=0.5))
     mask = t <= t_show          # all samples: short dwell times must stay visible
     for ax, (subtitle, sigma) in zip(axes.flat, panels):
         ax.step(t[mask], sigma[mask], where="post", lw=0.9)
@@ -98,8 +100,36 @@ def sigma_grid(panels, t, t_show, title):
         ax.set_title(subtitle)
     axes.flat[-1].set_xlabel("time (s)")
     fig.suptitle(title)
-    fixed_margins(fig, len(panels), 1, left=0.5, hgap=0.5, top=0.5)
     return fig
+
+
+# One figure per layout and process, drawn on again and again: a new figure's axes, ticks
+# and grid lines cost about a third of a response figure's CPU (the PNGs are byte-identical
+# to a fresh figure's: tests/test_figures.py).
+_BLANKS = {}
+
+
+def _blank(kind, nrows, ncols, size, margins):
+    """The figure of this layout with its axes emptied: no curves, no legend, the colour
+    cycle and the autoscaled limits as on a new figure, every panel visible."""
+    key = (kind, nrows, ncols, size)
+    if key not in _BLANKS:
+        fig = Figure(figsize=size)
+        axes = fig.subplots(nrows, ncols, squeeze=False)
+        fixed_margins(fig, nrows, ncols, **margins)
+        fig.reused = True
+        _BLANKS[key] = fig, axes
+    fig, axes = _BLANKS[key]
+    for ax in axes.flat:
+        for line in list(ax.lines):
+            line.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.set_prop_cycle(None)
+        ax.relim()
+        ax.set_autoscale_on(True)
+        ax.set_visible(True)
+    return fig, axes
 
 
 def draw(builder, args, path):
@@ -110,7 +140,8 @@ def draw(builder, args, path):
 def save(fig, path):
     """Save a PNG (no timestamps in the metadata, so the bytes repeat) and close it."""
     fig.savefig(path, dpi=STYLE["dpi"], metadata={"Software": None})
-    plt.close(fig)
+    if not getattr(fig, "reused", False):      # a layout's figure stays for the next one
+        plt.close(fig)
 
 
 def _luminance(rgba):
