@@ -96,14 +96,20 @@ def _plant_at(plant, point):
     return plant, physics.operating_point(plant, **op_args)
 
 
-def _gain(base, design, point, inp):
+def _gain(base, design, point, inp, here=None):
+    """The design's gain at its own point: ``point`` with the design's ``at``; ``here``
+    (the linearization at ``point``, if given) when that is the same point, so the
+    operating point is solved once per task, not once per design."""
     from pipeline.physics import plant as physics
     from pipeline.study import Lqr, design_loop
     where = dict(point)
     where.update(dict(design["at"]))
-    plant, op = _plant_at(base, tuple(where.items()))
-    model = physics.linearize(plant, op).to_model("design")
-    return design_loop(model, inp, Lqr("custom", *_weights(design))).K
+    where = tuple(where.items())
+    if here is not None and where == tuple(point):
+        lin = here
+    else:
+        lin = physics.linearize(*_plant_at(base, where))
+    return design_loop(lin.to_model("design"), inp, Lqr("custom", *_weights(design))).K
 
 
 def _weights(design):
@@ -130,8 +136,8 @@ def evaluate(spec, base):
         lin = physics.linearize(plant, op)
         model = lin.to_model("here")
         B = model.input_column(inp)
-        k1 = _gain(base, pair["master"], point, inp)
-        k2 = _gain(base, pair["alternate"], point, inp)
+        k1 = _gain(base, pair["master"], point, inp, lin)
+        k2 = _gain(base, pair["alternate"], point, inp, lin)
         A1, A2 = model.A - B @ k1, model.A - B @ k2
         C = model.output_row(spec["output"])
         S = switching_matrix(A1, A2, C)[0]
