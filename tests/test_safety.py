@@ -62,11 +62,10 @@ def test_cli_refuses_foreign_nonempty_folder(tmp_path):
     assert stages_beside(out) == []
 
 
-def test_cli_replaces_its_own_output_and_accepts_empty_folder(tmp_path, cli_in_process):
-    out = tmp_path / "out"
-    out.mkdir()                                               # empty: fine to use
-    first = cli_in_process("chapter7", "--out", out)
-    assert first.returncode == 0, first.stderr
+def test_cli_replaces_its_own_output_and_accepts_empty_folder(chapter7_out, tmp_path,
+                                                             cli_in_process):
+    # chapter7_out was written into an empty folder (the fixture asserts the run's exit 0)
+    out = copy_of(chapter7_out, tmp_path)
     assert (out / MARKER).is_file() and (out / "comparison.csv").is_file()
     (out / "comparison.csv").write_text("edited")            # a file the run wrote: ours
     second = cli_in_process("chapter7", "--out", out)         # same command: replaced
@@ -296,11 +295,13 @@ def one_error_line(proc):
 
 @pytest.fixture(scope="module")
 def chapter7_out(tmp_path_factory):
-    """A folder ``chapter7 --out`` wrote (copied by each test that changes it)."""
+    """A folder ``chapter7 --out`` wrote into an empty folder (which it must accept), copied
+    by each test that changes it."""
     import contextlib
     import io
     from pipeline import cli
     out = tmp_path_factory.mktemp("ch7") / "out"
+    out.mkdir()                                               # empty: fine to use
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     from pipeline.runtime import parallel
     main_pid, hook = parallel._main_pid, sys.excepthook
