@@ -8,7 +8,7 @@ LIB    := $(wildcard pipeline/*.py pipeline/*/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
-.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench
+.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks bench study physics physics-search sweep sweep-bench timings
 
 EXAMPLE := reports/studies/two_points/report.html
 # ANDES, the peer simulator of the cross-checks (tests and the physics study); defined
@@ -104,9 +104,17 @@ SWEEP ?= data/sweeps/default.toml
 sweep: $(STAMP)
 	$(PY) -m pipeline sweep $(SWEEP) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
-# Sweep scale: tasks per second in a plain loop and on 1 and 2 Dask workers.
+# Sweep scale: tasks per second in a plain loop and on 1 and 2 Dask workers (interleaved
+# rounds: REPEATS=3).
+REPEATS ?= 3
 sweep-bench: $(STAMP)
-	$(PY) bench/sweep_benchmark.py
+	$(PY) bench/sweep_benchmark.py --repeats $(REPEATS)
+
+# What a user waits for (import, chapter6, the example study; TIMINGS="--all --tests" adds
+# `pipeline all --force` and the suite), wall and CPU, interleaved: reports/timings.md.
+TIMINGS ?=
+timings: $(STAMP)
+	$(PY) bench/timings.py --repeats $(REPEATS) $(TIMINGS)
 
 # Simulator benchmark (a script, never a timed test).
 # The simulator against the best solve_ivp set-up per case (about 20 min: the search).
