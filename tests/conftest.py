@@ -5,6 +5,7 @@ import io
 import signal
 import subprocess
 import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -66,6 +67,7 @@ def cli_in_process(monkeypatch):
 
 CHAPTERS = ("chapter4", "chapter5", "chapter6", "chapter7")
 RERUN = ("chapter5", "chapter6")       # noisy and switched: run twice for determinism
+EMPTY_OUT = "chapter7"                 # its --out folder exists, empty, before the run
 
 
 @pytest.fixture(scope="session")
@@ -73,18 +75,33 @@ def chapter_runs(tmp_path_factory):
     """Every chapter, fresh, into ``<tmp>/reports/chapterN`` (and the chapters of
     :data:`RERUN` again, into ``<tmp>/again/``), all at once: the one run of the chapters
     every test of their outputs shares. Returns ``{name: folder}`` with names
-    ``chapterN`` and ``chapterN again``."""
+    ``chapterN`` and ``chapterN again``.
+
+    The first runs share one interpreter's imports (``tests/run_chapters.py``: a forked
+    child per chapter, as ``python -m pipeline all``); each run of :data:`RERUN` again is
+    ``python -m pipeline CHAPTER --out`` in a fresh interpreter of its own (another hash
+    seed, nothing shared), so the determinism tests compare independent processes.
+    """
     base = tmp_path_factory.mktemp("chapters")
-    runs = {**{ch: (ch, base / "reports" / ch) for ch in CHAPTERS},
-            **{f"{ch} again": (ch, base / "again" / ch) for ch in RERUN}}
-    procs = {name: subprocess.Popen([sys.executable, "-m", "pipeline", chapter, "--out",
-                                     str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                    text=True, cwd=pipeline_root())
-             for name, (chapter, out) in runs.items()}
+    first = {ch: base / "reports" / ch for ch in CHAPTERS}
+    again = {f"{ch} again": (ch, base / "again" / ch) for ch in RERUN}
+    # chapter7 into an empty folder that exists (which the command must accept:
+    # tests/test_safety.py uses this run); the others into folders it creates
+    (base / "reports" / EMPTY_OUT).mkdir(parents=True)
+    pairs = [f"{ch}={out}" for ch, out in first.items()]
+    procs = {"chapters": subprocess.Popen([sys.executable, str(Path(__file__).parent /
+                                                               "run_chapters.py"), *pairs],
+                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                          text=True, cwd=pipeline_root())}
+    procs.update({name: subprocess.Popen([sys.executable, "-m", "pipeline", chapter, "--out",
+                                          str(out)], stdout=subprocess.PIPE,
+                                         stderr=subprocess.PIPE, text=True,
+                                         cwd=pipeline_root())
+                  for name, (chapter, out) in again.items()})
     for name, proc in procs.items():
         _, err = proc.communicate()
         assert proc.returncode == 0, f"{name}: {err}"
-    return {name: out for name, (_, out) in runs.items()}
+    return {**first, **{name: out for name, (_, out) in again.items()}}
 
 
 def pipeline_root():

@@ -294,25 +294,13 @@ def one_error_line(proc):
 
 
 @pytest.fixture(scope="module")
-def chapter7_out(tmp_path_factory):
-    """A folder ``chapter7 --out`` wrote into an empty folder (which it must accept), copied
-    by each test that changes it."""
-    import contextlib
-    import io
-    from pipeline import cli
-    out = tmp_path_factory.mktemp("ch7") / "out"
-    out.mkdir()                                               # empty: fine to use
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    from pipeline.runtime import parallel
-    main_pid, hook = parallel._main_pid, sys.excepthook
-    try:
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            assert cli.main(["chapter7", "--out", str(out)]) == 0
-    finally:
-        for s, h in handlers.items():
-            signal.signal(s, h)
-        parallel._main_pid, sys.excepthook = main_pid, hook
-    return out
+def chapter7_out(chapter_runs):
+    """A folder ``chapter7 --out`` wrote into an empty folder that existed (which it must
+    accept: the shared run of the chapters, ``tests/conftest.py``, asserts its exit 0),
+    copied by each test that changes it."""
+    from conftest import EMPTY_OUT
+    assert EMPTY_OUT == "chapter7"
+    return chapter_runs["chapter7"]
 
 
 def copy_of(folder, tmp_path):
