@@ -7,7 +7,7 @@ kernels loaded) before the clock starts, so the rates are steady-state; the star
 reported apart. The configurations are interleaved: each of ``--repeats`` rounds runs all
 three, in a rotated order, so load drift on a shared machine falls on each of them alike.
 Reported: the median and the range of the rounds, wall and CPU (this process's, or the
-workers' own, read from each worker), and the load average at the start and the end.
+the loop's thread or the workers' own, read from each worker), and the load average at the start and the end.
 Writes reports/sweep_bench.md.
 
 Usage: python bench/sweep_benchmark.py [--repeats N]
@@ -65,7 +65,8 @@ def timed(sweep, client, workers):
     """One sweep: ``(table, wall s, CPU s)``; the CPU is the workers' own with a client."""
     def cpu():
         if client is None:
-            return _cpu_seconds()
+            return time.thread_time()       # the loop runs in this thread; the idle
+                                            # clusters' scheduler threads do not count
         return sum(client.run(_cpu_seconds).values())
     c0 = cpu()
     table, stats = run_sweep(sweep, client=client, workers=workers)
@@ -97,8 +98,8 @@ def report(times, startups, n, repeats, loads):
              f"Default sweep: {n} tasks (6 loads × 4 line reactances × 4 inputs × 1 pair; "
              "linear runs, 2 fault clearing times and 3 critical clearing times each). "
              f"{repeats} rounds, the three configurations interleaved (rotated order); "
-             "median [min–max] of the rounds. CPU: user + system seconds of the process that "
-             "ran the tasks (the workers' own on a cluster).", "",
+             "median [min–max] of the rounds. CPU: user + system seconds of what ran the tasks "
+             "(the loop's thread; the workers' processes on a cluster).", "",
              "| configuration | wall time (s) | tasks/s | CPU per task (ms) | "
              "speed-up vs 1 worker | cluster start-up (s) |", "|---|---|---|---|---|---|"]
     for config in CONFIGS:
