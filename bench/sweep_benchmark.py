@@ -6,8 +6,8 @@ cache. Both clusters are started and warmed (one task per worker: imports and th
 kernels loaded) before the clock starts, so the rates are steady-state; the start-up is
 reported apart. The configurations are interleaved: each of ``--repeats`` rounds runs all
 three, in a rotated order, so load drift on a shared machine falls on each of them alike.
-Reported: the median and the range of the rounds, wall and CPU (this process's, or the
-the loop's thread or the workers' own, read from each worker), and the load average at the start and the end.
+Reported: the median and the range of the rounds, wall and CPU (the plain loop's thread,
+or the workers' own, read from each worker), and the load average at the start and the end.
 Writes reports/sweep_bench.md.
 
 Usage: python bench/sweep_benchmark.py [--repeats N]
