@@ -111,10 +111,12 @@ sweep-bench: $(STAMP)
 	$(PY) bench/sweep_benchmark.py --repeats $(REPEATS)
 
 # What a user waits for (import, chapter6, the example study; TIMINGS="--all --tests" adds
-# `pipeline all --force` and the suite), wall and CPU, interleaved: reports/timings.md.
+# `pipeline all --force` and the suite), wall and CPU, interleaved: reports/timings.md;
+# then the figures' CPU with and without the reused figure per layout.
 TIMINGS ?=
 timings: $(STAMP)
 	$(PY) bench/timings.py --repeats $(REPEATS) $(TIMINGS)
+	$(PY) bench/figure_benchmark.py --repeats $(REPEATS)
 
 # Simulator benchmark (a script, never a timed test).
 # The simulator against the best solve_ivp set-up per case (about 20 min: the search).
