@@ -8,7 +8,7 @@ LIB    := $(wildcard pipeline/*.py pipeline/*/*.py)
 
 CHAPTERS := chapter4 chapter5 chapter6 chapter7
 
-.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks docs bench study physics physics-search sweep sweep-bench optimality grids
+.PHONY: all $(CHAPTERS) test golden clean browser-check recording-check notebooks docs bench study physics physics-search sweep sweep-bench optimality grids timings
 
 EXAMPLE := reports/studies/two_points/report.html
 # ANDES, the peer simulator of the cross-checks (tests and the physics study); defined
@@ -142,9 +142,19 @@ SWEEP ?= data/sweeps/default.toml
 sweep: $(STAMP)
 	$(PY) -m pipeline sweep $(SWEEP) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
-# Sweep scale: tasks per second in a plain loop and on 1 and 2 Dask workers.
+# Sweep scale: tasks per second in a plain loop and on 1 and 2 Dask workers (interleaved
+# rounds: REPEATS=3).
+REPEATS ?= 3
 sweep-bench: $(STAMP)
-	$(PY) bench/sweep_benchmark.py
+	$(PY) bench/sweep_benchmark.py --repeats $(REPEATS)
+
+# What a user waits for (import, chapter6, the example study; TIMINGS="--all --tests" adds
+# `pipeline all --force` and the suite), wall and CPU, interleaved: reports/timings.md;
+# then the figures' CPU with and without the reused figure per layout.
+TIMINGS ?=
+timings: $(STAMP)
+	$(PY) bench/timings.py --repeats $(REPEATS) $(TIMINGS)
+	$(PY) bench/figure_benchmark.py --repeats $(REPEATS)
 
 # Simulator benchmark (a script, never a timed test).
 # The simulator against the best solve_ivp set-up per case (about 20 min: the search).

@@ -62,11 +62,10 @@ def test_cli_refuses_foreign_nonempty_folder(tmp_path):
     assert stages_beside(out) == []
 
 
-def test_cli_replaces_its_own_output_and_accepts_empty_folder(tmp_path, cli_in_process):
-    out = tmp_path / "out"
-    out.mkdir()                                               # empty: fine to use
-    first = cli_in_process("chapter7", "--out", out)
-    assert first.returncode == 0, first.stderr
+def test_cli_replaces_its_own_output_and_accepts_empty_folder(chapter7_out, tmp_path,
+                                                             cli_in_process):
+    # chapter7_out was written into an empty folder (the fixture asserts the run's exit 0)
+    out = copy_of(chapter7_out, tmp_path)
     assert (out / MARKER).is_file() and (out / "comparison.csv").is_file()
     (out / "comparison.csv").write_text("edited")            # a file the run wrote: ours
     second = cli_in_process("chapter7", "--out", out)         # same command: replaced
@@ -295,23 +294,13 @@ def one_error_line(proc):
 
 
 @pytest.fixture(scope="module")
-def chapter7_out(tmp_path_factory):
-    """A folder ``chapter7 --out`` wrote (copied by each test that changes it)."""
-    import contextlib
-    import io
-    from pipeline import cli
-    out = tmp_path_factory.mktemp("ch7") / "out"
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    from pipeline.runtime import parallel
-    main_pid, hook = parallel._main_pid, sys.excepthook
-    try:
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            assert cli.main(["chapter7", "--out", str(out)]) == 0
-    finally:
-        for s, h in handlers.items():
-            signal.signal(s, h)
-        parallel._main_pid, sys.excepthook = main_pid, hook
-    return out
+def chapter7_out(chapter_runs):
+    """A folder ``chapter7 --out`` wrote into an empty folder that existed (which it must
+    accept: the shared run of the chapters, ``tests/conftest.py``, asserts its exit 0),
+    copied by each test that changes it."""
+    from conftest import EMPTY_OUT
+    assert EMPTY_OUT == "chapter7"
+    return chapter_runs["chapter7"]
 
 
 def copy_of(folder, tmp_path):
