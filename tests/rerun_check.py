@@ -16,7 +16,7 @@ For each ``.rrd``:
 
 Exit code 1 on any failure (one line per problem). Loopback only; stops what it started.
 
-Usage: python tests/rerun_check.py [--timeout S] FILE.rrd [FILE.rrd ...]
+Usage: python tests/rerun_check.py [--timeout S] [--limit S] [--shots DIR] FILE.rrd [...]
 """
 from __future__ import annotations
 
@@ -32,13 +32,16 @@ import sys
 import tempfile
 import time
 import urllib.request
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 MAX_TITLE = 80                   # characters a view title may have (a wide view's)
 WINDOW = (1600, 900)
-POLL = 5.0                       # s between screenshots while the viewer loads
+POLL = 0.25                      # s between screenshots (one takes about 1 s itself)
+APPEAR_LIMIT = 5.0               # s from the viewer's start to the recording on screen
+APP_STARTED = "App started."     # what the web viewer logs once its wasm bundle runs
 WELCOME_BLUE = (24, 106, 221)    # the selected "Welcome to rerun" entry of the welcome page
 ERROR_BAND = (253, 230, 238)     # the pink band under a view's error message
 ERROR_ICON = (236, 0, 79)        # its red icon
@@ -50,37 +53,63 @@ CHROME_FLAGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader",
 
 # -- the blueprint stored in the file ------------------------------------------------------
 def check_blueprint(path):
-    """The views of the default blueprint of ``path`` and its problems (a list of lines)."""
+    """The views of the default blueprints of ``path`` (one per application, i.e. kind of
+    run) and their problems (a list of lines)."""
     from rerun.chunk import RrdReader
     reader = RrdReader(str(path))
     if not reader.blueprints():
         return [], [f"{path}: no default blueprint"]
-    entities, documents = set(), set()
-    for chunk in reader.stream().to_chunks():
-        entities.add(chunk.entity_path)
-        if any(name.startswith("TextDocument:") for name in chunk.to_record_batch().schema.names):
-            documents.add(chunk.entity_path)
-    problems, views = [], blueprint_views(reader)
-    for view in views:
-        title, origin, kind = view["name"], view["origin"], view["kind"]
-        under = [e for e in entities if e == origin or e.startswith(origin.rstrip("/") + "/")]
-        if kind == "TextDocument":
-            docs = [e for e in documents if e in under]
-            if len(docs) != 1:
-                problems.append(f"{path}: text view {title!r} at {origin} holds {len(docs)} "
-                                "documents (the viewer shows exactly one)")
-        elif not under:
-            problems.append(f"{path}: view {title!r} shows {origin}, which holds no data")
-        if not title or title.startswith("/") or len(title) > MAX_TITLE:
-            problems.append(f"{path}: view title {title!r} is empty, an entity path or longer "
-                            f"than {MAX_TITLE} characters")
+    problems, views = [], []
+    for blueprint in reader.blueprints():
+        recordings = [recording_contents(reader, store) for store in reader.recordings()
+                      if store.application_id == blueprint.application_id]
+        if not recordings:
+            problems.append(f"{path}: blueprint of {blueprint.application_id} has no "
+                            "recording")
+        for view in blueprint_views(reader, blueprint):
+            views.append(view)
+            problems += view_problems(path, view, recordings)
     return views, problems
 
 
-def blueprint_views(reader):
-    """``[{"name", "origin", "kind"}]`` of every view of the file's default blueprint."""
+def recording_contents(reader, store):
+    """``(entities, text documents)`` of one recording."""
+    entities, documents = set(), set()
+    for chunk in reader.stream(store=store).to_chunks():
+        entities.add(chunk.entity_path)
+        if any(name.startswith("TextDocument:") for name in chunk.to_record_batch().schema.names):
+            documents.add(chunk.entity_path)
+    return entities, documents
+
+
+def view_problems(path, view, recordings):
+    """A view's problems: a text view's origin must hold exactly one document in every
+    recording (the viewer shows one), another view's origin data in some recording, and
+    the title must be short and not an entity path."""
+    title, origin, kind = view["name"], view["origin"], view["kind"]
+    problems = []
+    for entities, documents in recordings:
+        under = {e for e in entities if e == origin or e.startswith(origin.rstrip("/") + "/")}
+        docs = documents & under
+        if kind == "TextDocument" and len(docs) != 1:
+            problems.append(f"{path}: text view {title!r} at {origin} holds {len(docs)} "
+                            "documents (the viewer shows exactly one)")
+            break
+    if kind != "TextDocument" and not any(
+            e == origin or e.startswith(origin.rstrip("/") + "/")
+            for entities, _ in recordings for e in entities):
+        problems.append(f"{path}: view {title!r} shows {origin}, which holds no data")
+    if not title or title.startswith("/") or len(title) > MAX_TITLE:
+        problems.append(f"{path}: view title {title!r} is empty, an entity path or longer "
+                        f"than {MAX_TITLE} characters")
+    return problems
+
+
+def blueprint_views(reader, store=None):
+    """``[{"name", "origin", "kind"}]`` of every view of a default blueprint (the first
+    when ``store`` is not given)."""
     views = []
-    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+    for chunk in reader.stream(store=store or reader.blueprints()[0]).to_chunks():
         row = chunk.to_record_batch().to_pydict()
         if "ViewBlueprint:class_identifier" not in row:
             continue
@@ -120,9 +149,26 @@ def classify(png):
     return "loaded" if white > 0.3 and (coloured > 0.002 or text > 0.005) else "loading"
 
 
+@dataclass
+class Viewing:
+    """What the viewer showed: the state of the last screenshot, and seconds from the web
+    viewer's start (its console's "App started.") to the first screenshot showing the
+    recording (``appeared``) and to the first of two identical ones (``settled``); None
+    when it never did. ``step``: the longest wait between two screenshots (how finely
+    ``appeared`` is known); ``busy``: the page's main-thread time (DevTools
+    ``TaskDuration``) from the first screenshot after the start to the one that showed
+    the recording, a figure that depends less on the machine's load."""
+
+    state: str
+    appeared: float | None = None
+    settled: float | None = None
+    step: float = 0.0
+    busy: float | None = None      # s the page's main thread worked from start to appearing
+
+
 def render(path, shot, timeout):
     """Serve ``path``, open it in Chromium, poll screenshots until the recording shows;
-    returns the state of the last screenshot (written to ``shot``)."""
+    returns the :class:`Viewing` (the last screenshot is written to ``shot``)."""
     rerun, chrome = rerun_executable(), chromium()
     web, grpc, debug = free_port(), free_port(), free_port()
     started = []
@@ -135,13 +181,14 @@ def render(path, shot, timeout):
             wait_for_port(web)
             url = (f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}"
                    "%2Fproxy")
+            # a blank page first: the viewer is opened once the console is listened to
             started.append(subprocess.Popen(
                 [chrome, *CHROME_FLAGS, f"--user-data-dir={tmp}/chrome",
                  f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--remote-debugging-port={debug}",
-                 url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                 "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                 start_new_session=True))
             wait_for_port(debug)
-            return poll(debug, shot, timeout)
+            return poll(debug, url, shot, timeout)
         finally:
             for proc in reversed(started):      # each tool runs in its own process group
                 try:
@@ -151,10 +198,11 @@ def render(path, shot, timeout):
                 proc.wait(timeout=30)
 
 
-def poll(port, shot, timeout):
-    """Screenshots every :data:`POLL` s; done at an error, or when two screenshots in a
-    row are "loaded" and the same (the data has arrived and the views have settled), or
-    after ``timeout`` s."""
+def poll(port, url, shot, timeout):
+    """Open ``url`` in the page, then screenshots every :data:`POLL` s; done at an error,
+    when two screenshots in a row are "loaded" and the same (the data has arrived and the
+    views have settled), or after ``timeout`` s. The clock of :class:`Viewing` starts
+    at the viewer's "App started." (its wasm bundle's 5–20 s are not the recording's)."""
     deadline = time.monotonic() + timeout
     pages = []
     while not pages and time.monotonic() < deadline:
@@ -164,27 +212,60 @@ def poll(port, shot, timeout):
         except OSError:
             time.sleep(1)
     if not pages:
-        return "no page"
-    ws = WebSocket(pages[0]["webSocketDebuggerUrl"])
-    state, previous, n = "loading", None, 0
+        return Viewing("no page")
+    page = DevTools(WebSocket(pages[0]["webSocketDebuggerUrl"]))
+    page.call("Runtime.enable")
+    page.call("Performance.enable")
+    page.call("Page.navigate", url=url)
+    seen, previous, last, busy0 = Viewing("loading"), None, time.monotonic(), None
     while time.monotonic() < deadline:
         time.sleep(POLL)
-        n += 1
-        ws.send(json.dumps({"id": n, "method": "Page.captureScreenshot",
-                            "params": {"format": "png"}}))
-        while True:
-            reply = json.loads(ws.recv())
-            if reply.get("id") == n:
-                break
-        png = base64.b64decode(reply["result"]["data"])
+        png = base64.b64decode(page.call("Page.captureScreenshot", format="png")["data"])
+        now = time.monotonic()
+        seen.step, last = max(seen.step, now - last), now
         shot.write_bytes(png)
-        state = classify(png)
-        if state == "error" or (state == "loaded" and previous is not None and
-                                np.abs(pixels(png) - previous).mean() < 0.5):
+        seen.state = classify(png)
+        since = now - (page.app_started or now)
+        busy = page.busy() if page.app_started else None
+        busy0 = busy if busy0 is None else busy0
+        if seen.state == "loaded" and seen.appeared is None and page.app_started:
+            seen.appeared, seen.busy = since, busy - busy0
+        if seen.state == "error":
             break
-        previous = pixels(png) if state == "loaded" else None
-    ws.close()
-    return state
+        if seen.state == "loaded" and previous is not None and \
+                np.abs(pixels(png) - previous).mean() < 0.5:
+            seen.settled = since
+            break
+        previous = pixels(png) if seen.state == "loaded" else None
+    page.close()
+    return seen
+
+
+class DevTools:
+    """Calls over the DevTools protocol; notes when the viewer logs "App started."."""
+
+    def __init__(self, ws):
+        self.ws, self.n, self.app_started = ws, 0, None
+
+    def call(self, method, **params):
+        """Send ``method`` and return its result (console messages read meanwhile)."""
+        self.n += 1
+        self.ws.send(json.dumps({"id": self.n, "method": method, "params": params}))
+        while True:
+            reply = json.loads(self.ws.recv())
+            if reply.get("id") == self.n:
+                return reply.get("result", {})
+            if reply.get("method") == "Runtime.consoleAPICalled" and self.app_started is None \
+                    and any(a.get("value") == APP_STARTED for a in reply["params"]["args"]):
+                self.app_started = time.monotonic()
+
+    def busy(self):
+        """Seconds the page's main thread has run tasks so far."""
+        metrics = self.call("Performance.getMetrics")["metrics"]
+        return next(m["value"] for m in metrics if m["name"] == "TaskDuration")
+
+    def close(self):
+        self.ws.close()
 
 
 class WebSocket:
@@ -274,29 +355,48 @@ def wait_for_port(port, seconds=60):
     raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {seconds} s")
 
 
-def main(argv):
-    timeout = 240.0
-    if argv[:1] == ["--timeout"]:
-        timeout, argv = float(argv[1]), argv[2:]
+def _options(argv):
+    """``(timeout, limit, shots folder, files)`` from the command line."""
+    options = {"--timeout": 240.0, "--limit": APPEAR_LIMIT, "--shots": "reports/screenshots"}
+    while argv[:1] and argv[0] in options:
+        options[argv[0]] = type(options[argv[0]])(argv[1])
+        argv = argv[2:]
     if not argv:
         sys.exit(__doc__.rsplit("Usage: ", 1)[1])
-    shots = Path("reports") / "screenshots"
+    return options["--timeout"], options["--limit"], Path(options["--shots"]), argv
+
+
+def check_viewer(path, shot, timeout, limit):
+    """Open ``path`` in the web viewer: the line to print and the problems found."""
+    t0 = time.monotonic()
+    seen = render(path, shot, timeout)
+    found = []
+    if seen.state != "loaded":
+        found.append(f"{path}: the viewer shows {seen.state!r} after "
+                     f"{time.monotonic() - t0:.0f} s (screenshot {shot})")
+    elif seen.appeared is None or seen.appeared > limit:
+        when = "never seen" if seen.appeared is None else f"{seen.appeared:.1f} s"
+        found.append(f"{path}: the recording appeared {when} after the viewer started "
+                     f"(limit {limit:g} s; screenshot {shot})")
+    fmt = lambda v: "-" if v is None else f"{v:.1f} s"
+    return (f"{path}: viewer {seen.state}, appeared {fmt(seen.appeared)} (page busy "
+            f"{fmt(seen.busy)}) and settled {fmt(seen.settled)} after the viewer started "
+            f"(screenshots at most {seen.step:.1f} s apart; load {os.getloadavg()[0]:.1f}), "
+            f"screenshot {shot}"), found
+
+
+def main(argv):
+    timeout, limit, shots, files = _options(argv)
     shots.mkdir(parents=True, exist_ok=True)
     problems = []
-    for path in map(Path, argv):
+    for path in map(Path, files):
         if not path.is_file():
             problems.append(f"{path}: no such recording")
             continue
         views, found = check_blueprint(path)
-        shot = shots / f"{path.stem}-rerun.png"
-        t0 = time.monotonic()
-        state = render(path, shot, timeout)
-        if state != "loaded":
-            found.append(f"{path}: the viewer shows {state!r} after {time.monotonic() - t0:.0f} "
-                         f"s (screenshot {shot})")
-        print(f"{path}: {len(views)} views, viewer {state} after "
-              f"{time.monotonic() - t0:.0f} s, screenshot {shot}")
-        problems += found
+        line, seen = check_viewer(path, shots / f"{path.stem}-rerun.png", timeout, limit)
+        print(f"{line} ({len(views)} views)", flush=True)
+        problems += found + seen
     for p in problems:
         print(p, file=sys.stderr)
     return 1 if problems else 0

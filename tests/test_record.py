@@ -1,11 +1,16 @@
-"""The rerun recording, read back from the written ``.rrd``: σ changes exactly where the
-simulator switches, sliding is visible, the running J ends at the simulator's J, every
-text view holds one document, view titles are short, and rewriting gives the same data."""
+"""The rerun recording, read back from the written ``.rrd``: one recording per run; σ
+changes exactly where the simulator switches, sliding is visible, the running J ends at
+the simulator's J; the thinned curves keep every switching instant and stay within their
+tolerance; the switched run is drawn under the loops; names carry units and no entity
+paths; the document (the run and the design) is in the default view; rewriting gives the
+same data."""
 import numpy as np
 import pytest
 
 from pipeline.present.artifacts import Artifacts
-from pipeline.present.record import Recording, pretty
+from pipeline.present.record import LANE, OFF_SCALE, Recording, pretty
+from pipeline.present.traces import (FINE_STEP, TOLERANCE, decimate, record_grid,
+                                     running_energy)
 from pipeline.study import Lqr, design_loop, measure, single_response
 from pipeline.control.simulate import simulate_switched
 from pipeline.control.switching import switching_matrix
@@ -17,11 +22,13 @@ T_END = 30.0
 X0 = {"d_delta": [1.0, 0.0, 0.0, 0.0], "d_omega": [0.0, 1.0, 0.0, 0.0]}
 # chapter 6, scenario 1 (light / normal): mB slides and switches 87 times for Δδ; δB a few
 RUNS = [("mB", "d_delta"), ("deltaB", "d_omega")]
+NAMES = {("mB", "d_delta"): "scenario 1 · mB · Δδ", ("deltaB", "d_omega"): "scenario 1 · δB · Δω"}
 
 
 @pytest.fixture(scope="module")
 def written(ch6_models, tmp_path_factory):
-    """A chapter-like recording of two switched runs and a design document, written out."""
+    """A chapter-like recording of two switched runs, one view of single loops and a
+    design document, written out."""
     art = Artifacts("test", "tests/test_record.py", "test-record")
     runs = {}
     for inp, out in RUNS:
@@ -47,32 +54,55 @@ def written(ch6_models, tmp_path_factory):
     return path, runs, art
 
 
-def read_back(path):
-    """``entity -> {column: values}`` of the recording's time-indexed chunks (time in s)."""
-    import pyarrow as pa
+def stores(path):
+    """``recording name -> store`` of every recording in the file."""
+    reader = rr_chunk.RrdReader(str(path))
     out = {}
-    for chunk in rr_chunk.RrdReader(str(path)).stream().to_chunks():
+    for store in reader.recordings():
+        for chunk in reader.stream(store=store).to_chunks():
+            batch = chunk.to_record_batch().to_pydict()
+            if "RecordingInfo:name" in batch:
+                out[batch["RecordingInfo:name"][0][0]] = store
+    return reader, out
+
+
+def read_back(path, name):
+    """``entity -> {column: values}`` of the recording ``name`` (time in s; static
+    chunks under ``"static"``)."""
+    import pyarrow as pa
+    reader, by_name = stores(path)
+    out = {}
+    for chunk in reader.stream(store=by_name[name]).to_chunks():
         batch = chunk.to_record_batch()
-        if "time" not in batch.schema.names:
-            continue
-        rows = out.setdefault(chunk.entity_path, {})
-        for name, column in zip(batch.schema.names, batch.columns):
-            values = (list(np.asarray(column.cast(pa.int64())) * 1e-9) if name == "time"
-                      else column.to_pylist())
-            rows.setdefault(name, []).extend(values)
+        key = "time" if "time" in batch.schema.names else "static"
+        rows = out.setdefault(chunk.entity_path, {}).setdefault(key, {})
+        for column_name, column in zip(batch.schema.names, batch.columns):
+            values = (list(np.asarray(column.cast(pa.int64())) * 1e-9)
+                      if column_name == "time" else column.to_pylist())
+            rows.setdefault(column_name, []).extend(values)
     return out
+
+
+def scalars(rows):
+    return np.array([v for v in rows["Scalars:scalars"]], dtype=float)
+
+
+def test_one_recording_per_run_named_after_it(written):
+    path, runs, _ = written
+    _, by_name = stores(path)
+    assert set(by_name) == {*NAMES.values(), "loads alone · light load · Δδ",
+                            "loads alone · light load · Δω"}
 
 
 def test_sigma_lane_changes_once_per_switch_at_the_switching_instants(written):
     path, runs, _ = written
-    data = read_back(path)
-    for (inp, out), (sw, _, _) in runs.items():
-        lane = data[f"/switched/{inp}/{out}/sigma_lane"]
+    for key, (sw, _, _) in runs.items():
+        lane = read_back(path, NAMES[key])[f"/{LANE}"]["time"]
         order = np.argsort(lane["time"], kind="stable")
         times = np.asarray(lane["time"])[order]
         states = [lane["StateChange:state"][i][0] for i in order]
         changes = sum(a != b for a, b in zip(states, states[1:]))
-        assert changes == len(states) - 1 == sw.run.n_switches, (inp, out)
+        assert changes == len(states) - 1 == sw.run.n_switches, key
         np.testing.assert_allclose(times[1:], sw.run.switch_times, atol=1e-9)   # ns clock
         kinds = [k for k, *_ in sw.run.segments()]
         assert states == ["sliding" if k == 0 else str(k) for k in kinds]
@@ -81,19 +111,16 @@ def test_sigma_lane_changes_once_per_switch_at_the_switching_instants(written):
 
 def test_sigma_steps_at_the_switches_and_sliding_shows_one_plus_gamma(written):
     path, runs, _ = written
-    data = read_back(path)
+    data = read_back(path, NAMES[("mB", "d_delta")])
     sw = runs[("mB", "d_delta")][0].run
-    steps = data["/switched/mB/d_delta/sigma/mode"]
-    values = np.array([v[0] for v in steps["Scalars:scalars"]])
-    seg = sw.segments()
+    values = scalars(data["/sigma/mode"]["time"])[:, 0]
     # one value per stretch of the motion (and one at the horizon): σ is 1, 2 or NaN (sliding)
-    expected = [np.nan if k == 0 else float(k) for k, *_ in seg]
+    expected = [np.nan if k == 0 else float(k) for k, *_ in sw.segments()]
     np.testing.assert_array_equal(values[:-1], expected)
     slides = sw.sliding_intervals
     assert slides, "this run slides"
-    inside = data["/switched/mB/d_delta/sigma/sliding"]
-    t = np.asarray(inside["time"])
-    v = np.array([x[0] for x in inside["Scalars:scalars"]])
+    inside = data["/sigma/sliding"]["time"]
+    t, v = np.asarray(inside["time"]), scalars(inside)[:, 0]
     drawn = np.isfinite(v)
     assert all(any(a - 1e-9 <= s <= b for a, b in slides) for s in t[drawn])
     assert np.all((v[drawn] >= 1.0) & (v[drawn] <= 2.0))         # 1 + γ, γ in [0, 1]
@@ -102,90 +129,144 @@ def test_sigma_steps_at_the_switches_and_sliding_shows_one_plus_gamma(written):
 
 def test_running_J_ends_at_the_simulators_J_and_xSx_vanishes_at_switches(written):
     path, runs, _ = written
-    data = read_back(path)
-    for (inp, out), (sw, loops, S) in runs.items():
-        J = data[f"/switched/{inp}/{out}/J"]
-        last = np.asarray(J["Scalars:scalars"][int(np.argmax(J["time"]))])
-        exact = [r.run.J for r in (*loops.values(), sw)]          # loops first, switched last
+    for key, (sw, loops, S) in runs.items():
+        data = read_back(path, NAMES[key])
+        J = data["/J"]["time"]
+        last = scalars(J)[int(np.argmax(J["time"]))]
+        exact = [r.run.J for r in (sw, *loops.values())]          # switched first, loops
         np.testing.assert_allclose(last, exact, rtol=1e-3)
-        g = data[f"/switched/{inp}/{out}/xSx"]
-        t, v = np.asarray(g["time"]), np.array([x[0] for x in g["Scalars:scalars"]])
+        g = data["/xSx"]["time"]
+        t, v = np.asarray(g["time"]), scalars(g)[:, 0]
         nearest = np.abs(t[:, None] - np.asarray(sw.run.switch_times)[None, :]).argmin(axis=0)
         assert np.abs(t[nearest] - sw.run.switch_times).max() < 2e-9        # each one logged
         assert np.abs(v[nearest]).max() < 1e-6 * np.abs(v).max()
 
 
-def test_y_holds_both_loops_and_the_switched_run(written):
+def test_thinned_y_keeps_every_switch_and_stays_within_its_tolerance(written):
+    """Between the kept samples the viewer draws straight lines: at every point of a fine
+    grid those lines are within TOLERANCE of each curve's range of the exact output."""
     path, runs, _ = written
-    data = read_back(path)
-    sw, loops, _ = runs[("mB", "d_delta")]
-    y = data["/switched/mB/d_delta/y"]
-    t = np.asarray(y["time"])
-    Y = np.array(y["Scalars:scalars"])
-    assert Y.shape[1] == 3
-    k = int(np.argmin(np.abs(t - 1.0)))
-    expected = [r.run.outputs([t[k]])[0, 0] for r in (*loops.values(), sw)]
-    np.testing.assert_allclose(Y[k], expected, rtol=1e-9, atol=1e-12)
+    for key, (sw, loops, _) in runs.items():
+        y = read_back(path, NAMES[key])["/y"]["time"]
+        t, Y = np.asarray(y["time"]), scalars(y)
+        assert t.size < sw.run.t_end / FINE_STEP / 10                # thinned 10× at least
+        on = np.abs(t[:, None] - np.asarray(sw.run.switch_times)[None, :]).min(axis=0)
+        assert on.max() < 2e-9                                       # every switch kept
+        fine = record_grid(sw.run.t_end, sw.run.switch_times, FINE_STEP / 2)
+        for k, r in enumerate((sw, *loops.values())):
+            exact = r.run.outputs(fine)[:, 0]
+            drawn = np.interp(fine, t, Y[:, k])
+            span = np.ptp(exact)
+            # the thinning is checked on its own 1 ms grid; half-way between, the curve
+            # bends by at most (1 ms)²/8 · |y''|: allow twice the tolerance there
+            assert np.abs(drawn - exact).max() <= 2 * TOLERANCE * span, (key, k)
 
 
-def test_blueprint_one_document_per_text_view_and_short_titles(written):
+def test_decimate_keeps_required_samples_and_nan_edges():
+    t = np.linspace(0.0, 10.0, 10001)
+    y = np.sin(3 * t)
+    y[6000:7000] = np.nan                       # a curve past its horizon in the middle
+    keep = decimate(t, y, 1e-3, keep=[1234, 5678])
+    assert {0, 1234, 5678, 5999, 6000, 6999, 7000, 10000} <= set(keep)
+    ok = np.isfinite(y)
+    drawn = np.interp(t[ok], t[keep][ok[keep]], y[keep][ok[keep]])
+    assert np.abs(drawn - y[ok]).max() <= 1e-3 * 2.0 + 1e-12
+    assert keep.size < 500
+    assert decimate(t, np.zeros_like(t)).tolist() == [0, t.size - 1]
+
+
+def test_switched_run_drawn_first_wide_and_translucent_loops_over_it(written):
+    """A loop the switched run follows (normal (A2) in scenario 1) stays visible: the
+    switched run is the first series (drawn under the others), wider and translucent."""
+    path, _, _ = written
+    y = read_back(path, NAMES[("mB", "d_delta")])["/y"]["static"]
+    names, widths = y["SeriesLines:names"][0], y["SeriesLines:widths"][0]
+    colors = y["SeriesLines:colors"][0]
+    assert names[0].startswith("switched") and names[1:] == ["light (A1)", "normal (A2)"]
+    assert widths[0] > 2 * max(widths[1:])
+    assert colors[0] & 0xFF < 0xFF and all(c & 0xFF == 0xFF for c in colors[1:])
+
+
+def test_units_in_names_and_document_no_entity_paths_in_titles(written):
+    path, _, art = written
+    y = read_back(path, NAMES[("mB", "d_delta")])
+    assert y["/y"]["static"]["SeriesLines:names"][0][0] == "switched · Δδ (rad)"
+    assert y["/J"]["static"]["SeriesLines:names"][0][0] == "switched · J (rad²·s)"
+    w = read_back(path, NAMES[("deltaB", "d_omega")])
+    assert w["/y"]["static"]["SeriesLines:names"][0][0] == "switched · Δω (pu)"
+    doc = w["/document"]["static"]["TextDocument:text"][0][0]
+    assert doc.startswith("## scenario 1 · δB · Δω") and "pu²·s" in doc
+    for view in rerun_check.check_blueprint(path)[0]:
+        assert not view["name"].startswith("/") and "/" not in view["origin"][1:]
+    assert LANE.isalpha()                      # the lane's label is its entity: a word
+
+
+def test_unit_from_a_study_file_and_from_the_title():
+    rec = Recording("t", "t", units={"speed": "rad/s"})
+    assert rec._quantity(None, "pair · e1 · speed") == ("speed (rad/s)", "rad/s")
+    assert rec._quantity("d_delta") == ("Δδ (rad)", "rad")
+    assert rec._quantity(None, "no state named") == ("y", "")
+
+
+def test_blueprint_default_view_holds_the_document_and_few_views(written):
+    """The document is in the default view of every kind of run, one document per text
+    view, and a blueprint has a handful of views (the viewer opens it in seconds)."""
     path, _, art = written
     views, problems = rerun_check.check_blueprint(path)
     assert problems == []
+    assert len(views) <= 7 + 2
     texts = [v for v in views if v["kind"] == "TextDocument"]
-    assert len(texts) == 1 == len(art.recording.documents)
-    titles = [v["name"] for v in views]
-    assert "mB · Δδ · y: switched and each loop alone" in titles
-    assert all(len(t) <= rerun_check.MAX_TITLE and not t.startswith("/") for t in titles)
+    assert len(texts) == 2 and {v["origin"] for v in texts} == {"/document"}
     lanes = [v for v in views if v["kind"] == "StateTimeline"]
-    assert len(lanes) == len(RUNS)
+    assert len(lanes) == 1
+    reader = rr_chunk.RrdReader(str(path))
+    assert len(reader.blueprints()) == 2          # switched runs, single loops
+    doc = read_back(path, NAMES[("mB", "d_delta")])["/document"]["static"]
+    text = doc["TextDocument:text"][0][0]
+    assert "## gains" in text and "| light |" in text and "| | Δδ | Δω | ΔE′q | ΔEfd |" in text
 
 
 def test_check_blueprint_catches_several_documents_and_path_titles(tmp_path):
-    rec = Recording("test", "test-bad")
-    rec.text("/design/a", "a")
-    rec.text("/design/b", "b")
-    rec.series("/x", [0.0, 1.0], [0.0, 1.0], ["x"])
-    from pipeline.present.record import _View
-    rec.show("design", _View("text", "/design", "design"))      # two documents under /design
-    rec.show("runs", _View("plot", "/x", "/x"))                  # an entity path as title
-    rec.write(tmp_path / "bad.rrd")
+    import rerun as rr
+    import rerun.blueprint as rrb
+    bp = rrb.Blueprint(rrb.Horizontal(rrb.TextDocumentView(origin="/design", name="design"),
+                                      rrb.TimeSeriesView(origin="/x", name="/x"),
+                                      rrb.TimeSeriesView(origin="/empty", name="empty")))
+    stream = rr.RecordingStream("test-bad", recording_id="bad", send_properties=False)
+    stream.save(str(tmp_path / "bad.rrd"), default_blueprint=bp)
+    for part in ("a", "b"):
+        stream.log(f"/design/{part}", rr.TextDocument(part), static=True)
+    stream.log("/x", rr.Scalars([1.0]))
+    stream.flush()
+    stream.disconnect()
     _, problems = rerun_check.check_blueprint(tmp_path / "bad.rrd")
     assert any("holds 2 documents" in p for p in problems)
     assert any("'/x'" in p for p in problems)
-
-
-def test_design_document_has_markdown_tables(written):
-    _, _, art = written
-    doc = "\n\n".join(art.recording.documents["/design"])
-    assert doc.count("## gains") == 2 and "| light |" in doc
-    assert "| | Δδ | Δω | ΔE′q | ΔEfd |" in doc
+    assert any("/empty, which holds no data" in p for p in problems)
 
 
 def test_rewriting_gives_the_same_recording(written, tmp_path):
     """Same data (NaN where a curve has no value: ``rerun rrd compare`` counts NaN ≠ NaN,
-    so the check reads both files) and the same blueprint, view ids included."""
+    so the check reads both files) and the same blueprints, view ids included."""
     path, _, art = written
     again = tmp_path / "again.rrd"
     art.recording.write(again)
-    first, second = read_back(path), read_back(again)
-    assert first.keys() == second.keys()
-    for entity, columns in first.items():
-        for name, values in columns.items():
-            if name.startswith("rerun.controls"):      # row ids: time-based, by design
-                continue
-            a, b = (np.array(v, dtype=float) if name == "time" else v
-                    for v in (values, second[entity][name]))
-            if name == "time":
-                np.testing.assert_array_equal(a, b)
-            else:
-                np.testing.assert_array_equal(np.array(a, dtype=object).astype(str),
-                                              np.array(b, dtype=object).astype(str))
+    for name in NAMES.values():
+        first, second = read_back(path, name), read_back(again, name)
+        assert first.keys() == second.keys()
+        for entity, kinds in first.items():
+            for kind, columns in kinds.items():
+                for column, values in columns.items():
+                    if column.startswith("rerun.controls"):      # row ids: time-based
+                        continue
+                    np.testing.assert_array_equal(
+                        np.array(values, dtype=object).astype(str),
+                        np.array(second[entity][kind][column], dtype=object).astype(str))
 
     def blueprint(p):
         reader = rr_chunk.RrdReader(str(p))
-        return sorted(str(c.entity_path) for c in
-                      reader.stream(store=reader.blueprints()[0]).to_chunks())
+        return sorted(str(c.entity_path) for store in reader.blueprints()
+                      for c in reader.stream(store=store).to_chunks())
     assert blueprint(path) == blueprint(again)
 
 
@@ -194,13 +275,16 @@ def test_pretty_names_inside_titles():
     assert pretty("deltaBx") == "deltaBx"
 
 
-def test_running_J_samples_draw_J_to_one_level(written):
-    from pipeline.present.traces import ENERGY_LEVELS, running_energy, energy_samples, record_grid
-    _, runs, _ = written
-    sw = runs[("deltaB", "d_omega")][0]       # settles within a second: J rises steeply
-    fine = record_grid(sw.run.t_end, sw.run.switch_times, 1e-3)
-    J = running_energy(fine, sw.run.outputs(fine)[:, 0])[:, None]
-    keep = energy_samples(fine, J)
-    assert keep.size < fine.size / 20
-    drawn = np.interp(fine, fine[keep], J[keep, 0])
-    assert np.abs(drawn - J[:, 0]).max() <= J[-1, 0] / ENERGY_LEVELS
+def test_a_loop_alone_that_dwarfs_the_switched_run_is_cut_and_named_so():
+    from pipeline.present.record import _cut_off_scale
+    t = np.linspace(0, 1, 11)
+    Y = np.column_stack([np.exp(20 * t), np.sin(t), 0.5 * np.cos(t)])
+    cut, which = _cut_off_scale(Y)
+    assert which == [True, False, False]
+    assert np.nanmax(np.abs(cut[:, 0])) <= OFF_SCALE * 0.5 and np.isnan(cut[-1, 0])
+    np.testing.assert_array_equal(cut[:, 1:], Y[:, 1:])
+
+
+def test_running_energy_is_the_trapezoid_integral():
+    t = np.linspace(0, 2, 2001)
+    np.testing.assert_allclose(running_energy(t, np.ones_like(t)), t, rtol=1e-12)

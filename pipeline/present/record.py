@@ -1,54 +1,60 @@
-"""One rerun recording per chapter or study, written without a viewer and as
-deterministically as rerun 0.41 allows (fixed recording id, no wall-clock properties, no
-log time, blueprint ids derived from the recording id and the view's place).
+"""One rerun file per chapter or study, written without a viewer and as deterministically
+as rerun 0.41 allows (fixed recording ids, no wall-clock properties, no log time,
+blueprint ids derived from the recording id and the view's place).
 
-What a recording holds:
+The file holds **one recording per run**, listed by name under *Sources* in the viewer's
+left panel, and one default blueprint per kind of run, so the viewer lays out a handful of
+views whatever the number of runs (a blueprint of 150 views took the web viewer over half
+a minute to open; six views and a document open in a few seconds):
 
-* a **switched run** (:meth:`Recording.switched_run`) gets a tab of its own: its output y
-  with the two loops run alone on the same axes, the running ``J(t) = ∫₀ᵗ y² dt`` of all
-  three, σ as a lane logged at the exact switching instants (one state change per change of
-  the motion: mode 1, mode 2, sliding), σ as a step plot with the Filippov value 1 + γ
-  sampled inside each sliding interval, ``xᵀSx``, and the states, each divided by its
-  largest |value| (named with that factor) so that ΔEfd (~100) and Δδ (~1) both read.
-  Views open on the first seconds that matter; a loop alone that dwarfs the switched run
-  (an unstable one) is left off the initial y range, and the title says so;
-* single loops' outputs on shared views (:meth:`Recording.output`);
-* one Markdown design document (gains and switching matrices as tables,
-  :meth:`Recording.design`), shown in a ``design`` tab.
+* a **switched run** (:meth:`Recording.switched_run`): its output y with the two loops run
+  alone on the same axes (the switched run a wide grey band drawn first, each loop a thin
+  line over it, so a loop that the switched run follows stays visible), the running
+  ``J(t) = ∫₀ᵗ y² dt`` of all three, σ as a lane of its exact switching instants (mode 1,
+  mode 2, sliding), σ as steps with the Filippov value 1 + γ inside each sliding
+  interval, ``xᵀSx``, and the states, each divided by its largest |value|;
+* single loops' outputs, one recording per view (:meth:`Recording.output`);
+* beside the views of every recording, a Markdown document: what the run shows (switches,
+  J of each curve, with units) and the design (gains and switching matrices as tables,
+  :meth:`Recording.design`).
 
-Tabs are nested: ``(group, run)`` puts a run's views in a sub-tab of ``group``. The
-viewer opens on the first switched run, with the side panels collapsed. Sizes: one entity
-per view where the curves share a grid (rerun stores a row id and a time per row); the
-states every 20 ms and J where it grows; a view costs about four blueprint chunks, which
-the web viewer loads slowly, so a run has six views.
-
-The arrays a switched run shows are built in :mod:`pipeline.present.traces`.
+Units (the legend's names and the document) come from :data:`UNITS` and the model or
+study file's ``units``. The curves are thinned in :mod:`pipeline.present.traces`.
 """
 from __future__ import annotations
 
 import contextlib
-import sys
-
+import os
 import re
+import subprocess
+import sys
+import tempfile
 import uuid
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 # the trace API is re-exported: pipeline.present.artifacts and older callers import it here
-from pipeline.present.traces import (RECORD_STEP, SLIDING, SwitchedTrace, energy_samples,
+from pipeline.present.traces import (RECORD_STEP, SLIDING, TOLERANCE, SwitchedTrace, decimate,
                                      exact_trace, record_grid, running_energy, sampled_trace)
 
 __all__ = ["RECORD_STEP", "Recording", "SwitchedTrace", "exact_trace", "sampled_trace",
-           "record_grid", "energy_samples", "running_energy", "pretty", "markdown_matrix"]
+           "record_grid", "decimate", "running_energy", "pretty", "markdown_matrix", "UNITS"]
 
-# switched run, loop of σ = 1, loop of σ = 2, sliding; then colours for further series
+# loop of σ = 1, loop of σ = 2, sliding; then colours for further series
 COLORS = [(20, 20, 20), (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40),
           (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127)]
+SWITCHED = (0, 0, 0, 90)          # the switched run: a wide translucent band, drawn first
+SWITCHED_WIDTH, LOOP_WIDTH = 6.0, 1.5
 PRETTY = {"d_delta": "Δδ", "d_omega": "Δω", "d_Eq": "ΔE′q", "d_Efd": "ΔEfd",
           "deltaB": "δB", "deltaE": "δE"}
 _NAMES = re.compile(r"(?<![\w])(" + "|".join(PRETTY) + r")(?![\w])")
-OFF_SCALE = 50.0     # a loop alone this many times larger than the switched run is off scale
+# the thesis's per-unit model (a model or study file's `units` adds to or overrides these)
+UNITS = {"d_delta": "rad", "d_omega": "pu", "d_Eq": "pu", "d_Efd": "pu"}
+OFF_SCALE = 50.0     # a loop alone this many times larger than the switched run is cut there
+LANE = "σ"           # the lane's entity: the viewer prints its path above the lane
+SWITCHED_APP, ALONE_APP = "", " · loops alone"      # application id suffixes of the kinds
 
 
 def pretty(name):
@@ -68,156 +74,164 @@ def markdown_matrix(M, rows=None, columns=None, fmt="{:.6g}"):
     return "\n".join(lines)
 
 
-# -- views ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _View:
-    kind: str            # "plot", "lane" or "text"
-    origin: str
-    title: str
-    window: float | None = None
-    y_range: tuple | None = None     # initial y axis (None: fit to the data)
-
-
-@dataclass(frozen=True)
-class _Stack:
-    parts: tuple
-    shares: tuple | None = None
-    horizontal: bool = False
-    name: str | None = None
-
-
+# -- what is recorded ----------------------------------------------------------------------
 @dataclass
 class _Data:
-    kind: str            # "series", "lane", "text"
-    entity: str
+    kind: str            # "series" or "lane"
+    entity: str          # path inside the run's recording
     payload: tuple
 
 
 @dataclass
-class _Tab:
-    name: str
-    parts: list = field(default_factory=list)        # views / stacks shown in a grid
-    children: dict = field(default_factory=dict)     # sub-tab name -> _Tab
-    has_switched: bool = False
+class _Run:
+    """One recording of the file: a switched run, or one view of single loops."""
+
+    kind: str            # "switched" or "alone"
+    name: str            # shown under Sources: "scenario 1 · mB · Δδ"
+    summary: str         # Markdown heading its document
+    items: list = field(default_factory=list)
+    window: float | None = None
+    has_xsx: bool = False
 
 
 class Recording:
-    """Collects series, documents and their views, then writes one ``.rrd`` (:meth:`write`).
+    """Collects runs and the design document, then writes one ``.rrd`` (:meth:`write`).
 
     Parameters
     ----------
     application_id, recording_id : str
+    units : dict, optional
+        ``{state or output: unit}`` added to :data:`UNITS` (a study file's ``units``).
     """
 
-    def __init__(self, application_id, recording_id):
+    def __init__(self, application_id, recording_id, units=None):
         self.application_id, self.recording_id = application_id, recording_id
-        self.items = []                  # _Data, logged in this order
-        self.root = _Tab("")
-        self.documents = {}              # entity -> list of Markdown sections
-        self.outputs = {}                # view origin -> [(name, t, y)] of single loops
+        self.units = {**UNITS, **(units or {})}
+        self.runs = []                   # _Run, written in this order
+        self.outputs = {}                # view origin -> _Run of single loops
+        self.sections = []               # the design document, Markdown sections
 
-    # -- data ------------------------------------------------------------------------------
-    def series(self, entity, t, X, names, colors=None, step=False, widths=None):
-        """``X`` (len(t) × k, or len(t)) on ``entity`` as k named series."""
-        X = np.asarray(X, float)
-        X = X[:, None] if X.ndim == 1 else X
-        self.items.append(_Data("series", entity, (np.asarray(t, float), X, list(names),
-                                                   colors, step, widths)))
+    @property
+    def items(self):
+        """Every recording to write (empty: the file is not written)."""
+        return self.runs + list(self.outputs.values())
 
-    def lane(self, entity, t, states, labels):
-        """A state lane: ``states[i]`` (text) from ``t[i]`` on; ``labels``: ``{state:
-        (label, rgb)}``."""
-        self.items.append(_Data("lane", entity, (np.asarray(t, float), list(states),
-                                                 dict(labels))))
+    def unit_of(self, name):
+        """The unit of a state or output ``name`` ("" when unknown)."""
+        return self.units.get(str(name), "")
 
-    def show(self, tab, part):
-        """Show a view (or a stack of views) in ``tab`` (a name, or ``(group, sub-tab)``)."""
-        self._tab(tab).parts.append(part)
-
-    def _tab(self, tab):
-        node = self.root
-        for name in (tab,) if isinstance(tab, str) else tuple(tab):
-            node = node.children.setdefault(name, _Tab(pretty(name)))
-        return node
+    def _quantity(self, output, text=""):
+        """``"Δδ (rad)"`` for the output; its name is looked for in ``text`` when unknown."""
+        if output is None:
+            output = next((n for n in self.units if re.search(rf"(?<!\w){n}(?!\w)", text)),
+                          None)
+        if output is None:
+            return "y", ""
+        unit = self.unit_of(output)
+        return pretty(output) + (f" ({unit})" if unit else ""), unit
 
     # -- what chapters and studies log -----------------------------------------------------
     def switched_run(self, base, tab, title, trace, window=None):
-        """A switched run's tab (see the module docstring). ``tab``: ``(group, run)``;
-        ``title`` prefixes every view title (short: ``"mB · Δδ"``); ``window``: seconds
-        shown at first (default: the horizon)."""
+        """A switched run's recording (see the module docstring), named after ``tab``
+        (``(group, run)``, e.g. ``("scenario 1", "mB · Δδ")``); ``title``: the run's short
+        name (unused beyond the name); ``window``: seconds shown at first. ``base``
+        (the run's entity path in older files) names nothing now."""
+        name = " · ".join(pretty(part) for part in tab)
+        quantity, unit = self._quantity(trace.output, f"{base} {title} {' '.join(tab)}")
+        run = _Run("switched", name, "", window=window, has_xsx=trace.g is not None)
         labels = [pretty(label) for label in trace.labels]
-        _log_outputs(self, base, trace, labels)
-        _log_sigma(self, base, trace, labels[:-1])
-        _log_states(self, base, trace)
-        self.show(tab, _switched_views(_RunViews(base, pretty(title), window), trace, labels))
-        self._tab(tab[0]).has_switched = True
+        _log_outputs(run, trace, labels, quantity, unit)
+        _log_sigma(run, trace, labels[:-1])
+        _log_states(run, trace)
+        run.summary = _run_summary(name, trace, labels, unit)
+        self.runs.append(run)
 
     def output(self, origin, name, t, y, tab, title, window=None):
-        """One single loop's output as series ``name`` of the view ``origin`` (the view is
-        made by the first call; the curves of one view are written as one entity when they
-        share their grid)."""
+        """One single loop's output as series ``name`` of the view ``origin`` (one
+        recording per view, named after ``tab`` and ``title``)."""
         if origin not in self.outputs:
-            self.outputs[origin] = []
-            self.show(tab, _View("plot", origin, pretty(title), window))
-        self.outputs[origin].append((str(name), np.asarray(t, float), np.asarray(y, float)))
+            label = f"{pretty(tab)} · {pretty(title)}"
+            self.outputs[origin] = _Run("alone", label, f"## {label}\n\nEach loop alone from "
+                                        "the same start; its switched runs are the other "
+                                        "recordings.", window=window)
+        run = self.outputs[origin]
+        quantity, _ = self._quantity(None, f"{origin} {title}")
+        run.items.append((f"{pretty(name)} · {quantity}", np.asarray(t, float),
+                          np.asarray(y, float)))
 
-    def design(self, title, matrices, columns=None, note="", entity="/design"):
+    def design(self, title, matrices, columns=None, note=""):
         """A section of the design document: ``matrices`` ``{name: array}``; consecutive
         one-row arrays (gains) share one table, other arrays get a table each."""
-        self.text(entity, _design_section(title, matrices, columns, note))
+        self.sections.append(_design_section(title, matrices, columns, note))
 
-    # -- earlier, simpler entry points -----------------------------------------------------
-    def trajectory(self, entity, t, X, names, group, title=None):
-        """States ``X`` (len(t) × k) on ``entity`` as k series, one view in tab ``group``."""
-        self.series(entity, t, X, names)
-        self.show(group, _View("plot", entity, title or entity))
-
-    def signal(self, entity, t, sigma, name, group, title=None):
-        """A switching signal drawn as steps (log it at its switching instants)."""
-        self.series(entity, t, sigma, [name], step=True)
-        self.show(group, _View("plot", entity, title or entity))
-
-    def text(self, entity, markdown):
-        """Markdown appended to the document ``entity`` (one document, one view each)."""
-        if entity not in self.documents:
-            self.documents[entity] = []
-            title = "design" if entity == "/design" else entity.rsplit("/", 1)[-1]
-            self.show("design", _View("text", entity, title))
-        self.documents[entity].append(markdown)
+    def document(self, run):
+        """The Markdown shown beside ``run``'s views: the run, then the design."""
+        guide = ("*Each run is a recording of its own: pick another under **Sources** "
+                 "in the left panel.*")
+        return "\n\n".join([run.summary, guide, *self.sections])
 
     # -- writing ---------------------------------------------------------------------------
-    def blueprint(self):
-        """The default blueprint: one tab per group (sub-tabs per switched run), the
-        panels collapsed so the views get the window, opened on the first switched run."""
+    def blueprint(self, kind):
+        """The default blueprint of the runs of ``kind`` ("switched" or "alone")."""
         import rerun.blueprint as rrb
-        return _Blueprint(rrb, self.recording_id).build(self.root)
+        runs = [r for r in self.items if r.kind == kind]
+        window = max((r.window for r in runs if r.window is not None), default=None)
+        return _Blueprint(rrb, f"{self.recording_id}/{kind}").build(
+            kind, window, any(r.has_xsx for r in runs))
 
     def write(self, path):
-        """Write every item to ``path`` and close the file (with its footer)."""
-        writer = _Writer(self.application_id, self.recording_id)
-        writer.save(path, self.blueprint())
-        for entity, sections in self.documents.items():
-            writer.document(entity, sections)
-        for item in self._items_with_outputs():
-            writer.item(item)
-        writer.close()
+        """Write every run as a recording of its own into ``path`` (one file, with its
+        footer): each is written apart, then ``rerun rrd merge`` joins them."""
+        path = Path(path)
+        with tempfile.TemporaryDirectory() as tmp:
+            parts, first = [], set()
+            for k, run in enumerate(self._ordered()):
+                app = self.application_id + (SWITCHED_APP if run.kind == "switched"
+                                              else ALONE_APP)
+                part = Path(tmp) / f"{k:03d}.rrd"
+                blueprint = self.blueprint(run.kind) if run.kind not in first else None
+                first.add(run.kind)
+                _write_run(part, app, f"{self.recording_id}-{k:03d}", run,
+                           self.document(run), blueprint)
+                parts.append(part)
+            _merge(parts, path)
 
-    def _items_with_outputs(self):
-        """The logged items, then the single loops' outputs (:func:`_output_items`)."""
-        yield from self.items
-        yield from _output_items(self.outputs)
+    def _ordered(self):
+        """The switched runs first (the viewer opens the first recording)."""
+        return [r for r in self.items if r.kind == "switched"] + \
+               [r for r in self.items if r.kind != "switched"]
 
 
 # -- what a switched run logs --------------------------------------------------------------
-def _log_outputs(rec, base, trace, labels):
-    """y and the running J of the loops alone and of the switched run (black, on top)."""
-    colors = COLORS[1:len(labels)] + [COLORS[0]]
-    widths = [1.0] * (len(labels) - 1) + [2.0]
-    rec.series(f"{base}/y", trace.t, trace.y, labels, colors, widths=widths)
-    rec.series(f"{base}/J", trace.t_energy, trace.energy, labels, colors, widths=widths)
+def _log_outputs(run, trace, labels, quantity, unit):
+    """y and the running J: the switched run first (a wide grey band under the loops),
+    a loop alone that dwarfs it cut at :data:`OFF_SCALE` times its size (named so)."""
+    order = [len(labels) - 1] + list(range(len(labels) - 1))
+    colors = [SWITCHED] + COLORS[1:len(labels)]
+    widths = [SWITCHED_WIDTH] + [LOOP_WIDTH] * (len(labels) - 1)
+    j_unit = f" ({unit}²·s)" if unit else ""
+    for entity, t, Y, what in (("/y", trace.t, trace.y, quantity),
+                               ("/J", trace.t_energy, trace.energy, "J" + j_unit)):
+        Y, cut = _cut_off_scale(Y)
+        names = [f"{labels[k]} · {what}" if k == len(labels) - 1 else
+                 labels[k] + (f" (cut at {OFF_SCALE:g}× the switched run)" if cut[k] else "")
+                 for k in order]
+        run.items.append(_Data("series", entity, (t, Y[:, order], names, colors, False,
+                                                  widths)))
 
 
-def _log_sigma(rec, base, trace, loops):
+def _cut_off_scale(Y):
+    """``Y`` (the switched run last) with each other column NaN where it exceeds
+    :data:`OFF_SCALE` times the switched run's largest |value|, and which columns were."""
+    ref = np.nanmax(np.abs(Y[:, -1])) if np.isfinite(Y[:, -1]).any() else 0.0
+    if not ref > 0:
+        return Y, [False] * Y.shape[1]
+    over = np.abs(Y) > OFF_SCALE * ref
+    over[:, -1] = False
+    return np.where(over, np.nan, Y), list(over.any(axis=0))
+
+
+def _log_sigma(run, trace, loops):
     """σ as a lane at the exact switching instants, as a step plot, and 1 + γ inside the
     sliding intervals."""
     times, kinds = trace.changes
@@ -225,85 +239,46 @@ def _log_sigma(rec, base, trace, loops):
              2: f"σ = 2 · {loops[1]}" if len(loops) > 1 else "σ = 2",
              SLIDING: "sliding"}
     lane_colors = {1: COLORS[1], 2: COLORS[2], SLIDING: COLORS[3]}
-    rec.lane(f"{base}/sigma_lane", times, [_state(k) for k in kinds],
-             {_state(k): (names[k], lane_colors[k]) for k in (1, 2, SLIDING)})
+    run.items.append(_Data("lane", f"/{LANE}", (times, [_state(k) for k in kinds],
+                                                {_state(k): (names[k], lane_colors[k])
+                                                 for k in (1, 2, SLIDING)})))
     # σ at its switching instants only (NaN while sliding, where 1 + γ is drawn)
     sigma = np.where(kinds == SLIDING, np.nan, kinds.astype(float))
-    rec.series(f"{base}/sigma/mode", np.append(times, trace.t_end),
-               np.append(sigma, sigma[-1]), ["σ"], [COLORS[0]], step=True)
+    run.items.append(_Data("series", "/sigma/mode", (np.append(times, trace.t_end),
+                                                     np.append(sigma, sigma[-1])[:, None],
+                                                     ["σ (1 or 2)"], [COLORS[0]], True, None)))
     if trace.sliding[0].size:
-        rec.series(f"{base}/sigma/sliding", *trace.sliding, ["1 + γ (sliding)"], [COLORS[3]])
+        run.items.append(_Data("series", "/sigma/sliding",
+                               (trace.sliding[0], trace.sliding[1][:, None],
+                                ["1 + γ (sliding)"], [COLORS[3]], False, None)))
 
 
-def _log_states(rec, base, trace):
-    """The states, and xᵀSx when the trace has it."""
-    # each state divided by its largest |value|: one view, every state readable
+def _log_states(run, trace):
+    """The states, each divided by its largest |value|, and xᵀSx when the trace has it."""
     scale = np.nanmax(np.abs(trace.X), axis=0)
     scale[~(scale > 0)] = 1.0
-    rec.series(f"{base}/states", trace.t_states, trace.X / scale,
-               [f"{pretty(n)} ÷ {s:.3g}" for n, s in zip(trace.state_names, scale)],
-               COLORS[4:4 + len(scale)] if len(scale) <= len(COLORS) - 4 else None)
+    names = [f"{pretty(n)} ÷ {s:.3g}" for n, s in zip(trace.state_names, scale)]
+    colors = COLORS[4:4 + len(scale)] if len(scale) <= len(COLORS) - 4 else None
+    run.items.append(_Data("series", "/states", (trace.t_states, trace.X / scale, names,
+                                                 colors, False, None)))
     if trace.g is not None:
-        rec.series(f"{base}/xSx", trace.t_states, trace.g, ["xᵀSx"], [COLORS[0]])
+        run.items.append(_Data("series", "/xSx", (trace.t_states, trace.g[:, None],
+                                                  ["xᵀSx (σ = 2 where > 0)"], [COLORS[0]],
+                                                  False, None)))
 
 
-@dataclass(frozen=True)
-class _RunViews:
-    """Makes the views of one switched run: origins under ``base``, titles after
-    ``title``, all opened on ``window``."""
-
-    base: str
-    title: str
-    window: float | None
-
-    def view(self, kind, path, what, y_range=None):
-        return _View(kind, f"{self.base}/{path}", f"{self.title} · {what}", self.window,
-                     y_range)
-
-
-def _switched_views(views, trace, labels):
-    """A switched run's six views: y and J side by side, the σ lane, then σ, xᵀSx and the
-    states side by side."""
+def _run_summary(name, trace, labels, unit):
+    """The run's heading: switches, sliding time and each curve's J over the horizon."""
     slide = f", sliding {trace.sliding_time:.3g} s" if trace.sliding_time > 0 else ""
-    return _Stack((_output_views(views, trace, labels),
-                   views.view("lane", "sigma_lane", f"σ: {trace.n_switches} switches{slide}"),
-                   _Stack(_bottom_views(views, trace), horizontal=True)), (3.0, 1.0, 2.0))
-
-
-def _output_views(views, trace, labels):
-    """y and J, each on the y range of the curves on scale (:func:`_on_scale`)."""
-    y_axis, y_off = _on_scale(trace.t, trace.y, views.window)
-    j_axis, j_off = _on_scale(trace.t_energy, trace.energy, views.window)
-    off = f" ({', '.join(labels[k] for k in y_off)} off scale)" if y_off else ""
-    return _Stack((views.view("plot", "y", "y: switched and each loop alone" + off, y_axis),
-                   views.view("plot", "J", trace.energy_title + (" (zoomed)" if j_off else ""),
-                              j_axis)), (2.0, 1.0), horizontal=True)
-
-
-def _bottom_views(views, trace):
-    bottom = [views.view("plot", "sigma", "σ, and 1 + γ while sliding")]
-    if trace.g is not None:
-        bottom.append(views.view("plot", "xSx", "xᵀSx"))
-    bottom.append(views.view("plot", "states", "states, each ÷ its max |x|"))
-    return tuple(bottom)
-
-
-def _on_scale(t, Y, window):
-    """The initial y range of a view of the columns ``Y`` (the switched run last): None
-    when every curve is within :data:`OFF_SCALE` times the switched run's size over the
-    shown window, else the range of those that are, and the columns left off scale (an
-    unstable loop alone would flatten the others; its curve is still there)."""
-    shown = t <= (window if window is not None else np.inf)
-    Y = Y[shown]
-    size = np.nanmax(np.abs(Y), axis=0)
-    ref = size[-1] if np.isfinite(size[-1]) and size[-1] > 0 else np.nanmax(size)
-    off = [k for k in range(Y.shape[1] - 1) if size[k] > OFF_SCALE * ref]
-    if not off:
-        return None, []
-    kept = np.delete(Y, off, axis=1)
-    lo, hi = float(np.nanmin(kept)), float(np.nanmax(kept))
-    pad = 0.05 * (hi - lo) or 1.0
-    return (lo - pad, hi + pad), off
+    finals = []
+    for label, col in zip(labels, trace.energy.T):
+        last = col[np.isfinite(col)]
+        finals.append(f"{label} {last[-1]:.4g}" if last.size else f"{label} –")
+    j_unit = f" {unit}²·s" if unit else ""
+    return (f"## {name}\n\nσ: {trace.n_switches} switches{slide}. "
+            f"{trace.energy_title} at {trace.t_end:g} s ({j_unit.strip() or 'no unit'}): "
+            + ", ".join(finals) + ".\n\nCurves thinned to within "
+            f"{TOLERANCE:.1%} of their range; σ's switching instants are exact.")
 
 
 def _state(kind):
@@ -342,71 +317,57 @@ def _columns(columns, M):
     return [f"c{j + 1}" for j in range(n)]
 
 
-# -- the blueprint -------------------------------------------------------------------------
+# -- the blueprints ------------------------------------------------------------------------
 class _Blueprint:
-    """The rerun blueprint of a recording's tabs. Ids come from the recording id and each
-    part's place (rerun draws random ones), so that two writes of the same recording give
-    the same blueprint."""
+    """The default blueprint of one kind of run. Ids come from the recording id and each
+    part's place (rerun draws random ones), so that two writes give the same blueprint."""
 
-    def __init__(self, rrb, recording_id):
+    def __init__(self, rrb, namespace):
         self.rrb = rrb
-        self.namespace = uuid.uuid5(uuid.NAMESPACE_URL, f"thesis-replication/{recording_id}")
+        self.namespace = uuid.uuid5(uuid.NAMESPACE_URL, f"thesis-replication/{namespace}")
 
     def give(self, part, path):
         part.id = uuid.uuid5(self.namespace, path)
         return part
 
-    def build(self, root):
-        """Tabs of the top-level groups (``design`` last), opened on the first switched
-        run, the panels collapsed."""
+    def build(self, kind, window, xsx):
+        """The views, the run's document beside them; the left panel open (its Sources
+        list the runs), the others collapsed."""
         rrb = self.rrb
-        nodes = sorted(root.children.values(), key=lambda n: n.name == "design")
-        tabs = [self.container(node, node.name) for node in nodes]
-        first = next((i for i, node in enumerate(nodes) if node.has_switched), 0)
-        top = self.give(rrb.Tabs(*tabs, active_tab=first if tabs else None), "/root")
-        return rrb.Blueprint(top, rrb.BlueprintPanel(state="collapsed"),
+        views = self.switched(window, xsx) if kind == "switched" else self.alone(window)
+        doc = self.give(rrb.TextDocumentView(origin="/document", name="this run and the "
+                                             "design"), "/document")
+        top = self.give(rrb.Horizontal(views, doc, column_shares=(3.0, 1.1)), "/top")
+        return rrb.Blueprint(top, rrb.BlueprintPanel(state="expanded"),
                              rrb.SelectionPanel(state="collapsed"),
                              rrb.TimePanel(state="collapsed"))
 
-    def container(self, node, path):
-        """A tab: its sub-tabs (its own parts in a first ``runs`` grid), else its parts in
-        a grid, or its one stack named after it."""
+    def switched(self, window, xsx):
+        """y and J side by side, the σ lane, then σ, xᵀSx and the states."""
         rrb = self.rrb
-        parts = [self.part(p, f"{path}/{i}") for i, p in enumerate(node.parts)]
-        subs = [self.container(child, f"{path}/{name}")
-                for name, child in node.children.items()]
-        if subs:
-            if parts:
-                subs.insert(0, self.give(rrb.Grid(*parts, name="runs"), f"{path}/grid"))
-            return self.give(rrb.Tabs(*subs, name=node.name), path)
-        if len(parts) == 1 and not isinstance(node.parts[0], _View):
-            parts[0].name = node.name
-            return parts[0]
-        return self.give(rrb.Grid(*parts, name=node.name), path)
+        top = self.give(rrb.Horizontal(
+            self.plot("/y", "y: switched run (grey band) and each loop alone", window),
+            self.plot("/J", "running J = ∫₀ᵗ y² dt", window), column_shares=(2.0, 1.0)),
+            "/outputs")
+        lane = self.give(rrb.StateTimelineView(origin=f"/{LANE}", name="σ: mode 1, mode 2 "
+                                               "or sliding, at its exact switching instants",
+                                               time_view=self.time_axis(window)), "/lane")
+        bottom = [self.plot("/sigma", "σ, and 1 + γ while sliding", window)]
+        if xsx:
+            bottom.append(self.plot("/xSx", "xᵀSx (σ = 2 where > 0)", window))
+        bottom.append(self.plot("/states", "states, each ÷ its max |x|", window))
+        row = self.give(rrb.Horizontal(*bottom), "/bottom")
+        return self.give(rrb.Vertical(top, lane, row, row_shares=(3.6, 0.7, 1.9)), "/views")
 
-    def part(self, part, path):
-        """A stack, or one view of its kind."""
+    def alone(self, window):
+        return self.give(self.rrb.Vertical(self.plot("/y", "y of each loop alone", window)),
+                         "/views")
+
+    def plot(self, origin, title, window):
         rrb = self.rrb
-        if isinstance(part, _Stack):
-            return self.stack(part, path)
-        if part.kind == "text":
-            return self.give(rrb.TextDocumentView(origin=part.origin, name=part.title), path)
-        axis = self.time_axis(part.window)
-        if part.kind == "lane":
-            return self.give(rrb.StateTimelineView(origin=part.origin, name=part.title,
-                                                   time_view=axis), path)
-        y_axis = None if part.y_range is None else rrb.ScalarAxis(range=part.y_range)
-        return self.give(rrb.TimeSeriesView(origin=part.origin, name=part.title, axis_x=axis,
-                                            axis_y=y_axis,
-                                            plot_legend=rrb.PlotLegend("RightTop")), path)
-
-    def stack(self, part, path):
-        kids = [self.part(p, f"{path}/{i}") for i, p in enumerate(part.parts)]
-        if part.horizontal:
-            c = self.rrb.Horizontal(*kids, column_shares=part.shares, name=part.name)
-        else:
-            c = self.rrb.Vertical(*kids, row_shares=part.shares, name=part.name)
-        return self.give(c, path)
+        return self.give(rrb.TimeSeriesView(origin=origin, name=title,
+                                            axis_x=self.time_axis(window),
+                                            plot_legend=rrb.PlotLegend("RightTop")), origin)
 
     def time_axis(self, window):
         """The time axis opened on ``[0, window]`` (None: the whole run)."""
@@ -423,7 +384,6 @@ class _Blueprint:
 def _quiet_stderr():
     """File descriptor 2 to /dev/null for the block (the Rust side of rerun writes to it
     directly, past ``sys.stderr``)."""
-    import os
     sys.stderr.flush()
     saved = os.dup(2)
     try:
@@ -435,9 +395,55 @@ def _quiet_stderr():
         os.close(saved)
 
 
+def _write_run(path, application_id, recording_id, run, document, blueprint):
+    """One run as one recording file (its name, its document, its items)."""
+    writer = _Writer(application_id, recording_id)
+    writer.save(path, blueprint)
+    writer.stream.send_recording_name(run.name)
+    writer.document("/document", document)
+    items = run.items if run.kind == "switched" else _alone_items(run.items)
+    for item in items:
+        writer.item(item)
+    writer.close()
+
+
+def _alone_items(curves):
+    """The curves ``[(name, t, y)]`` of one view of single loops, thinned: one entity when
+    they share their grid (smaller file), else one entity per curve."""
+    colors = [COLORS[1 + k % (len(COLORS) - 1)] for k in range(len(curves))]
+    t0 = curves[0][1]
+    if all(np.array_equal(t, t0) for _, t, _ in curves):
+        Y = np.column_stack([y for *_, y in curves])
+        keep = decimate(t0, Y)
+        return [_Data("series", "/y", (t0[keep], Y[keep], [n for n, *_ in curves], colors,
+                                       False, None))]
+    items = []
+    for k, ((name, t, y), c) in enumerate(zip(curves, colors)):
+        keep = decimate(t, y)
+        items.append(_Data("series", f"/y/{k}", (t[keep], y[keep, None], [name], [c], False,
+                                                 None)))
+    return items
+
+
+def _rerun_cli():
+    """The rerun binary shipped with the Python package (no Python wrapper around it)."""
+    import importlib.util
+    spec = importlib.util.find_spec("rerun_cli")
+    return str(Path(list(spec.submodule_search_locations)[0]) / "rerun")
+
+
+def _merge(parts, path):
+    """``rerun rrd merge`` of the recordings ``parts`` into ``path`` (errors name it)."""
+    done = subprocess.run([_rerun_cli(), "rrd", "merge", *map(str, parts), "-o", str(path)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+        raise RuntimeError(f"{path}: rerun rrd merge failed: {tail}")
+
+
 class _Writer:
-    """One rerun file being written: no wall-clock properties, no log time or tick, every
-    item static or on the ``time`` index; one method per kind of item."""
+    """One rerun recording being written: no wall-clock properties, no log time or tick,
+    every item static or on the ``time`` index; one method per kind of item."""
 
     def __init__(self, application_id, recording_id):
         with _quiet_stderr():      # rerun's first-run analytics banner (20 lines) is not ours
@@ -452,8 +458,8 @@ class _Writer:
         with _quiet_stderr():
             self.stream.save(str(path), default_blueprint=blueprint)
 
-    def document(self, entity, sections):
-        self.stream.log(entity, self.rr.TextDocument("\n\n".join(sections),
+    def document(self, entity, markdown):
+        self.stream.log(entity, self.rr.TextDocument(markdown,
                                                      media_type=self.rr.MediaType.MARKDOWN),
                         static=True)
 
@@ -464,8 +470,9 @@ class _Writer:
         rr = self.rr
         t, X, names, colors, step, widths = item.payload
         self.stream.log(item.entity, rr.SeriesLines(
-            names=names, colors=colors, widths=widths,
-            interpolation_mode="StepAfter" if step else None), static=True)
+            names=names,
+            colors=np.array([_rgba(c) for c in colors], np.uint32) if colors else None,
+            widths=widths, interpolation_mode="StepAfter" if step else None), static=True)
         self._columns(item.entity, t, rr.Scalars.columns(scalars=X))
 
     def lane(self, item):
@@ -486,22 +493,6 @@ class _Writer:
         self.stream.disconnect()
 
 
-def _output_items(outputs):
-    """The single loops' outputs ``{origin: [(name, t, y)]}``: one entity per view when its
-    curves share their grid (smaller file), else one entity per curve."""
-    for origin, curves in outputs.items():
-        colors = [COLORS[1 + k % (len(COLORS) - 1)] for k in range(len(curves))]
-        t0 = curves[0][1]
-        if all(np.array_equal(t, t0) for _, t, _ in curves):
-            yield _Data("series", origin, (t0, np.column_stack([y for *_, y in curves]),
-                                           [pretty(n) for n, *_ in curves], colors, False,
-                                           None))
-            continue
-        for (name, t, y), c in zip(curves, colors):
-            yield _Data("series", f"{origin}/{name}", (t, y[:, None], [pretty(name)], [c],
-                                                       False, None))
-
-
-def _rgba(rgb):
-    r, g, b = rgb
-    return (r << 24) | (g << 16) | (b << 8) | 0xFF
+def _rgba(color):
+    r, g, b, *a = color
+    return (r << 24) | (g << 16) | (b << 8) | (a[0] if a else 0xFF)

@@ -1,7 +1,9 @@
-"""What a switched run's tab shows, as plain arrays (:class:`SwitchedTrace`), built from an
-exact switched run (:func:`exact_trace`) or from a sampled one (:func:`sampled_trace`), on
-the recording grids (:func:`record_grid`); the running J is kept only where it grows
-(:func:`energy_samples`). :mod:`pipeline.present.record` draws these traces.
+"""What a switched run's recording shows, as plain arrays (:class:`SwitchedTrace`), built
+from an exact switched run (:func:`exact_trace`) or from a sampled one
+(:func:`sampled_trace`). Every smooth curve is evaluated once on a fine grid and thinned
+(:func:`decimate`): the kept samples draw it, by straight lines, to within
+:data:`TOLERANCE` of its range at every fine sample, and every switching instant is kept;
+σ's changes are exact event times. :mod:`pipeline.present.record` draws these traces.
 """
 from __future__ import annotations
 
@@ -9,14 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RECORD_STEP", "STATE_STEP", "ENERGY_STEP", "ENERGY_LEVELS", "SLIDING",
-           "SwitchedTrace", "exact_trace", "sampled_trace", "record_grid", "energy_samples",
-           "running_energy"]
+__all__ = ["RECORD_STEP", "FINE_STEP", "TOLERANCE", "SLIDING", "SwitchedTrace", "exact_trace",
+           "sampled_trace", "record_grid", "decimate", "running_energy"]
 
-RECORD_STEP = 0.01   # s, sampling of the recorded trajectories
-STATE_STEP = 0.02    # s, sampling of the recorded states and xᵀSx (switching instants added)
-ENERGY_STEP = 0.25   # s, longest gap between two recorded samples of the running J
-ENERGY_LEVELS = 200  # J is recorded each time it has grown by 1/200 of its final value
+RECORD_STEP = 0.01   # s, sampling of single loops' outputs and of 1 + γ while sliding
+FINE_STEP = 1e-3     # s, the grid a switched run's curves are evaluated on before thinning
+TOLERANCE = 1e-3     # a thinned curve stays within this fraction of its range (< 1 px)
 SLIDING = 0          # segment kind of a sliding motion (pipeline.control.simulate.SLIDING)
 
 
@@ -52,6 +52,8 @@ class SwitchedTrace:
         Horizon.
     energy_title : str
         What the running J integrates (the title of its view).
+    output : str or None
+        Name of the state that is the output y (its unit labels y and J), if known.
     """
 
     t: np.ndarray
@@ -67,6 +69,7 @@ class SwitchedTrace:
     g: np.ndarray | None
     t_end: float
     energy_title: str = "running J = ∫₀ᵗ y² dt"
+    output: str | None = None
 
     @property
     def n_switches(self):
@@ -91,72 +94,113 @@ def running_energy(t, y):
     return np.concatenate([[0.0], np.cumsum(np.diff(t) * (y2[1:] + y2[:-1]) / 2)])
 
 
-def exact_trace(resp, loops, S=None, state_names=(), step=RECORD_STEP,
-                state_step=STATE_STEP, energy_step=ENERGY_STEP, fine_step=RECORD_STEP / 10):
+def decimate(t, Y, tol=TOLERANCE, keep=()):
+    """Indices of the samples of ``Y`` (columns on the sorted times ``t``) that draw every
+    column, by straight lines between them, to within ``tol`` × its range at every sample.
+
+    Ramer–Douglas–Peucker on all columns at once: a stretch between two kept samples is
+    split at its worst sample until none is off by more than its column's tolerance. The
+    first and last samples, ``keep`` (e.g. the switching instants) and the ends of every
+    stretch where a column is NaN (a run past its horizon) are always kept.
+    """
+    t = np.asarray(t, float)
+    Y = np.asarray(Y, float).reshape(t.size, -1)
+    finite = np.isfinite(Y)
+    size = (np.max(np.where(finite, Y, -np.inf), axis=0) -
+            np.min(np.where(finite, Y, np.inf), axis=0))      # -inf for an all-NaN column
+    scale = 1.0 / (tol * np.where(np.isfinite(size) & (size > 0), size, 1.0))
+    edges = np.nonzero(np.any(np.diff(finite, axis=0), axis=1))[0]
+    must = np.unique(np.concatenate([[0, t.size - 1], edges, edges + 1,
+                                     np.asarray(keep, int)])).astype(int)
+    chosen, stack = [must], list(zip(must[:-1], must[1:]))
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        w = (t[a + 1:b] - t[a]) / (t[b] - t[a])
+        err = np.abs(Y[a + 1:b] - (Y[a] + w[:, None] * (Y[b] - Y[a]))) * scale
+        worst = np.max(np.where(np.isfinite(err), err, 0.0), axis=1)
+        k = int(np.argmax(worst))
+        if worst[k] > 1.0:
+            chosen.append([a + 1 + k])
+            stack += [(a, a + 1 + k), (a + 1 + k, b)]
+    return np.unique(np.concatenate(chosen)).astype(int)
+
+
+def _output_state(C, names):
+    """The state name that ``C`` (one row) reads, when it reads exactly one state."""
+    C = np.atleast_2d(np.asarray(C, float))
+    hit = np.nonzero(C[0])[0]
+    if C.shape[0] == 1 and hit.size == 1 and C[0, hit[0]] == 1.0 and hit[0] < len(names):
+        return names[hit[0]]
+    return None
+
+
+def exact_trace(resp, loops, S=None, state_names=(), fine_step=FINE_STEP, tol=TOLERANCE):
     """The :class:`SwitchedTrace` of an exact switched run (``pipeline.control.simulate.Run``).
 
     Parameters
     ----------
-    resp : object with ``.run`` (and optionally ``.states(t)``)
+    resp : object with ``.run`` (and optionally ``.n_states``)
         The switched response (``pipeline.study.Response``).
     loops : dict
         ``label -> response`` of the loop of σ = 1 and the loop of σ = 2 run alone.
     S : array, optional
         The switching matrix of the rule; ``xᵀSx`` is recorded when given.
     state_names : sequence of str
-    step, state_step : float
-        Recording steps of the outputs and of the states and ``xᵀSx``; every switching
-        instant is added to both grids.
-    energy_step, fine_step : float
-        The running J is integrated (trapezoid) on a ``fine_step`` grid with the
-        switching instants, and recorded where it has grown by 1/:data:`ENERGY_LEVELS` of
-        its final value, and at least every ``energy_step`` (:func:`energy_samples`).
+    fine_step, tol : float
+        Every curve is evaluated once on a ``fine_step`` grid with the switching instants
+        merged in (the running J is integrated on it, trapezoid), then thinned by
+        :func:`decimate` to ``tol`` × its range, every switching instant kept.
 
     Uses only the run's public API: ``segments()``, ``switch_times``, ``sigma``,
-    ``states``, ``outputs``, ``t_end``.
+    ``states``, ``outputs``, ``C``, ``t_end``.
     """
     run = resp.run
     segments = run.segments()
     starts = np.array([s[1] for s in segments], float)
     kinds = np.array([s[0] for s in segments], int)
-    t = record_grid(run.t_end, run.switch_times, step)
     fine = record_grid(run.t_end, run.switch_times, fine_step)
-    runs = {**loops, "switched": resp}
-    Y = np.full((t.size, len(runs)), np.nan)
-    J = np.full((fine.size, len(runs)), np.nan)
-    for k, r in enumerate(runs.values()):
+    at_switch = np.searchsorted(fine, run.switch_times)
+    X_all = run.states(fine)          # once: y, J, xᵀSx and the states all come from it
+    Y = np.full((fine.size, len(loops) + 1), np.nan)
+    for k, r in enumerate(loops.values()):
         # a loop alone may run over a shorter horizon than the switched run (an unstable one)
-        end = r.run.t_end
-        Y[t <= end, k] = r.run.outputs(t[t <= end])[:, 0]
-        J[fine <= end, k] = running_energy(fine[fine <= end],
-                                           r.run.outputs(fine[fine <= end])[:, 0])
-    keep = energy_samples(fine, J, energy_step)
-    t_x = record_grid(run.t_end, run.switch_times, state_step)
-    X = resp.states(t_x) if hasattr(resp, "states") else run.states(t_x)
+        inside = fine <= r.run.t_end
+        Y[inside, k] = r.run.outputs(fine[inside])[:, 0]
+    Y[:, -1] = X_all @ np.asarray(run.C, float)[0]
+    J = np.full(Y.shape, np.nan)
+    for k in range(Y.shape[1]):
+        ok = np.isfinite(Y[:, k])
+        J[ok, k] = running_energy(fine[ok], Y[ok, k])
+    X = X_all[:, :getattr(resp, "n_states", 0) or X_all.shape[1]]
     g = None
     if S is not None:
         S = np.asarray(S, float)
-        Xs = run.states(t_x)[:, :S.shape[0]]    # a step disturbance's extra state: S is 0 there
+        Xs = X_all[:, :S.shape[0]]    # a step disturbance's extra state: S is 0 there
         g = np.einsum("ij,jk,ik->i", Xs, S, Xs)
     names = list(state_names) or [f"x{j + 1}" for j in range(X.shape[1])]
-    return SwitchedTrace(t, Y, list(runs), fine[keep], J[keep], (starts, kinds),
-                         _sliding_samples(run, segments, step), t_x, X, names, g,
-                         float(run.t_end))
+    ky = decimate(fine, Y, tol, at_switch)
+    kj = decimate(fine, J, tol, at_switch)
+    kx = decimate(fine, X if g is None else np.column_stack([X, g]), tol, at_switch)
+    return SwitchedTrace(fine[ky], Y[ky], [*loops, "switched"], fine[kj], J[kj],
+                         (starts, kinds), _sliding_samples(run, segments, RECORD_STEP),
+                         fine[kx], X[kx], names, None if g is None else g[kx],
+                         float(run.t_end), output=_output_state(run.C, names))
 
 
 def sampled_trace(t, outputs, sigma, X, state_names, S=None, energy_from=0.0,
-                  step=RECORD_STEP):
+                  tol=TOLERANCE, output=None):
     """The :class:`SwitchedTrace` of a sampled run (a nonlinear plant under a controller
     that picks its mode at each sample): σ changes only at samples, so its changes are
-    exact for that controller. Curves are thinned to ``step``, keeping every sample where σ
-    changes; J is integrated on every sample from ``energy_from`` on (NaN before).
+    exact for that controller. Curves are thinned by :func:`decimate`, keeping every
+    sample where σ changes; J is integrated on every sample from ``energy_from`` on (NaN
+    before).
 
     ``outputs``: ``label -> y`` on ``t``, the loops alone first, the switched run last.
     """
     t, sigma, X = np.asarray(t, float), np.asarray(sigma), np.asarray(X, float)
     change = np.concatenate([[0], np.nonzero(np.diff(sigma))[0] + 1])
-    every = max(1, int(round(step / np.median(np.diff(t)))))
-    keep = np.union1d(np.arange(0, t.size, every), np.append(change, t.size - 1))
     Y = np.column_stack([np.asarray(y, float) for y in outputs.values()])
     J = np.full(Y.shape, np.nan)
     k0 = int(np.searchsorted(t, energy_from))
@@ -164,29 +208,13 @@ def sampled_trace(t, outputs, sigma, X, state_names, S=None, energy_from=0.0,
         J[k0:, k] = running_energy(t[k0:], Y[k0:, k])
     g = None
     if S is not None:
-        g = np.einsum("ij,jk,ik->i", X[keep], np.asarray(S, float), X[keep])
-    return SwitchedTrace(t[keep], Y[keep], list(outputs), t[keep], J[keep],
+        g = np.einsum("ij,jk,ik->i", X, np.asarray(S, float), X)
+    ky, kj = decimate(t, Y, tol, change), decimate(t, J, tol, change)
+    kx = decimate(t, X if g is None else np.column_stack([X, g]), tol, change)
+    return SwitchedTrace(t[ky], Y[ky], list(outputs), t[kj], J[kj],
                          (t[change], sigma[change].astype(int)), (np.empty(0), np.empty(0)),
-                         t[keep], X[keep], list(state_names), g, float(t[-1]))
-
-
-def energy_samples(t, J, longest=ENERGY_STEP, levels=ENERGY_LEVELS):
-    """Indices of the samples of the running J (columns of ``J`` on ``t``, NaN past a
-    run's end) worth recording: J is monotone, so a sample each time a column has grown by
-    ``1/levels`` of its final value, at least one every ``longest`` s, and each column's
-    last sample draw it to within ``1/levels``."""
-    keep = [np.array([0, t.size - 1]),
-            np.searchsorted(t, np.arange(0.0, t[-1], longest))]
-    for col in J.T:
-        finite = np.nonzero(np.isfinite(col))[0]
-        if finite.size == 0:
-            continue
-        last = finite[-1]
-        keep.append([last])
-        if col[last] > 0:
-            level = np.floor(col[:last + 1] * levels / col[last])
-            keep.append(np.nonzero(np.diff(level))[0] + 1)
-    return np.unique(np.concatenate(keep).astype(int))
+                         t[kx], X[kx], list(state_names), None if g is None else g[kx],
+                         float(t[-1]), output=output)
 
 
 def _sliding_samples(run, segments, step):

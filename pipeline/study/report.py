@@ -171,6 +171,7 @@ def _recording(result, art):
     from the pair's start, running J, σ at its exact switching instants, xᵀSx and the
     states; the gains and switching matrices as one design document."""
     study = result.study
+    art.recording.units.update(study.units)      # the study file's units label the curves
     for pair in study.pairs:
         states = list(result.designs[pair.master].point.states)
         window = _shown_window(result, pair)
