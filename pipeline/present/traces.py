@@ -15,7 +15,7 @@ __all__ = ["RECORD_STEP", "FINE_STEP", "TOLERANCE", "SLIDING", "SwitchedTrace", 
            "sampled_trace", "record_grid", "decimate", "running_energy"]
 
 RECORD_STEP = 0.01   # s, sampling of single loops' outputs and of 1 + γ while sliding
-FINE_STEP = 1e-3     # s, the grid a switched run's curves are evaluated on before thinning
+FINE_STEP = 2e-3     # s, the grid a switched run's curves are evaluated on before thinning
 TOLERANCE = 1e-3     # a thinned curve stays within this fraction of its range (< 1 px)
 SLIDING = 0          # segment kind of a sliding motion (pipeline.control.simulate.SLIDING)
 
@@ -94,14 +94,16 @@ def running_energy(t, y):
     return np.concatenate([[0.0], np.cumsum(np.diff(t) * (y2[1:] + y2[:-1]) / 2)])
 
 
-def decimate(t, Y, tol=TOLERANCE, keep=()):
+def decimate(t, Y, tol=TOLERANCE, keep=(), stride=8):
     """Indices of the samples of ``Y`` (columns on the sorted times ``t``) that draw every
     column, by straight lines between them, to within ``tol`` × its range at every sample.
 
-    Ramer–Douglas–Peucker on all columns at once: a stretch between two kept samples is
-    split at its worst sample until none is off by more than its column's tolerance. The
-    first and last samples, ``keep`` (e.g. the switching instants) and the ends of every
-    stretch where a column is NaN (a run past its horizon) are always kept.
+    Ramer–Douglas–Peucker on all columns at once (a stretch between two kept samples is
+    split at its worst sample until none is off by more than its column's tolerance), run
+    on every ``stride``-th sample first, then checked at every sample and run again, on
+    all samples, in the stretches that miss. The first and last samples, ``keep`` (e.g.
+    the switching instants) and the ends of every stretch where a column is NaN (a run
+    past its horizon) are always kept.
     """
     t = np.asarray(t, float)
     Y = np.asarray(Y, float).reshape(t.size, -1)
@@ -112,6 +114,17 @@ def decimate(t, Y, tol=TOLERANCE, keep=()):
     edges = np.nonzero(np.any(np.diff(finite, axis=0), axis=1))[0]
     must = np.unique(np.concatenate([[0, t.size - 1], edges, edges + 1,
                                      np.asarray(keep, int)])).astype(int)
+    coarse = np.union1d(np.arange(0, t.size, stride), must)
+    kept = coarse[_rdp(t[coarse], Y[coarse], scale, np.searchsorted(coarse, must))]
+    extra = [a + _rdp(t[a:b + 1], Y[a:b + 1], scale, [0, b - a])
+             for a, b in _missed(t, Y, scale, kept)]
+    return np.unique(np.concatenate([kept, *extra])).astype(int)
+
+
+def _rdp(t, Y, scale, must):
+    """Ramer–Douglas–Peucker on the samples ``Y`` (errors times ``scale`` must stay ≤ 1)
+    between the kept indices ``must`` (sorted, the first and last included)."""
+    must = np.asarray(must, int)
     chosen, stack = [must], list(zip(must[:-1], must[1:]))
     while stack:
         a, b = stack.pop()
@@ -125,6 +138,18 @@ def decimate(t, Y, tol=TOLERANCE, keep=()):
             chosen.append([a + 1 + k])
             stack += [(a, a + 1 + k), (a + 1 + k, b)]
     return np.unique(np.concatenate(chosen)).astype(int)
+
+
+def _missed(t, Y, scale, kept):
+    """``(a, b)`` of the stretches between kept samples where the straight line misses a
+    sample by more than its tolerance."""
+    seg = np.clip(np.searchsorted(kept, np.arange(t.size), side="right") - 1, 0,
+                  kept.size - 2)
+    a, b = kept[seg], kept[seg + 1]
+    w = (t - t[a]) / (t[b] - t[a])
+    err = np.abs(Y - (Y[a] + w[:, None] * (Y[b] - Y[a]))) * scale
+    bad = np.unique(seg[np.max(np.where(np.isfinite(err), err, 0.0), axis=1) > 1.0])
+    return [(int(kept[i]), int(kept[i + 1])) for i in bad]
 
 
 def _output_state(C, names):
@@ -164,10 +189,14 @@ def exact_trace(resp, loops, S=None, state_names=(), fine_step=FINE_STEP, tol=TO
     at_switch = np.searchsorted(fine, run.switch_times)
     X_all = run.states(fine)          # once: y, J, xᵀSx and the states all come from it
     Y = np.full((fine.size, len(loops) + 1), np.nan)
+    uniform = record_grid(run.t_end, (), fine_step)
     for k, r in enumerate(loops.values()):
-        # a loop alone may run over a shorter horizon than the switched run (an unstable one)
-        inside = fine <= r.run.t_end
-        Y[inside, k] = r.run.outputs(fine[inside])[:, 0]
+        # on the uniform grid (the switching instants would cut it into two exponentials
+        # each), linear between its samples at the switching instants (≪ the tolerance);
+        # a loop alone may run over a shorter horizon than the switched run (unstable)
+        on = uniform[uniform <= r.run.t_end]
+        inside = fine <= on[-1]
+        Y[inside, k] = np.interp(fine[inside], on, r.run.outputs(on)[:, 0])
     Y[:, -1] = X_all @ np.asarray(run.C, float)[0]
     J = np.full(Y.shape, np.nan)
     for k in range(Y.shape[1]):
