@@ -175,16 +175,20 @@ def test_decimate_keeps_required_samples_and_nan_edges():
     assert decimate(t, np.zeros_like(t)).tolist() == [0, t.size - 1]
 
 
-def test_switched_run_drawn_first_wide_and_translucent_loops_over_it(written):
+def test_switched_run_drawn_first_wide_and_grey_loops_over_it(written):
     """A loop the switched run follows (normal (A2) in scenario 1) stays visible: the
-    switched run is the first series (drawn under the others), wider and translucent."""
+    switched run is the first series (drawn under the others), wider, and light grey
+    where every loop has a saturated colour."""
     path, _, _ = written
     y = read_back(path, NAMES[("mB", "d_delta")])["/y"]["static"]
     names, widths = y["SeriesLines:names"][0], y["SeriesLines:widths"][0]
     colors = y["SeriesLines:colors"][0]
     assert names[0].startswith("switched") and names[1:] == ["light (A1)", "normal (A2)"]
     assert widths[0] > 2 * max(widths[1:])
-    assert colors[0] & 0xFF < 0xFF and all(c & 0xFF == 0xFF for c in colors[1:])
+    rgb = [((c >> 24) & 0xFF, (c >> 16) & 0xFF, (c >> 8) & 0xFF) for c in colors]
+    assert max(rgb[0]) - min(rgb[0]) < 10 and min(rgb[0]) > 150          # light grey
+    assert all(max(c) - min(c) > 100 for c in rgb[1:])                    # colours
+    assert names[0] not in names[1:] and len(set(colors)) == len(colors)
 
 
 def test_units_in_names_and_document_no_entity_paths_in_titles(written):

@@ -8,8 +8,8 @@ views whatever the number of runs (a blueprint of 150 views took the web viewer 
 a minute to open; six views and a document open in a few seconds):
 
 * a **switched run** (:meth:`Recording.switched_run`): its output y with the two loops run
-  alone on the same axes (the switched run a wide grey band drawn first, each loop a thin
-  line over it, so a loop that the switched run follows stays visible), the running
+  alone on the same axes (the switched run a wide light grey band drawn first, each loop a
+  thin line over it, so a loop that the switched run follows stays visible), the running
   ``J(t) = ∫₀ᵗ y² dt`` of all three, σ as a lane of its exact switching instants (mode 1,
   mode 2, sliding), σ as steps with the Filippov value 1 + γ inside each sliding
   interval, ``xᵀSx``, and the states, each divided by its largest |value|;
@@ -45,7 +45,7 @@ __all__ = ["RECORD_STEP", "Recording", "SwitchedTrace", "exact_trace", "sampled_
 # loop of σ = 1, loop of σ = 2, sliding; then colours for further series
 COLORS = [(20, 20, 20), (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40),
           (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127)]
-SWITCHED = (0, 0, 0, 90)          # the switched run: a wide translucent band, drawn first
+SWITCHED = (175, 175, 175)       # the switched run: a wide light grey band, drawn first
 SWITCHED_WIDTH, LOOP_WIDTH = 6.0, 1.5
 PRETTY = {"d_delta": "Δδ", "d_omega": "Δω", "d_Eq": "ΔE′q", "d_Efd": "ΔEfd",
           "deltaB": "δB", "deltaE": "δE"}
@@ -54,7 +54,7 @@ _NAMES = re.compile(r"(?<![\w])(" + "|".join(PRETTY) + r")(?![\w])")
 UNITS = {"d_delta": "rad", "d_omega": "pu", "d_Eq": "pu", "d_Efd": "pu"}
 OFF_SCALE = 50.0     # a loop alone this many times larger than the switched run is cut there
 LANE = "σ"           # the lane's entity: the viewer prints its path above the lane
-SWITCHED_APP, ALONE_APP = "", " · loops alone"      # application id suffixes of the kinds
+SWITCHED_APP, ALONE_APP = "", "-loops-alone"      # application id suffixes (ASCII)
 
 
 def pretty(name):
@@ -136,7 +136,8 @@ class Recording:
         (``(group, run)``, e.g. ``("scenario 1", "mB · Δδ")``); ``title``: the run's short
         name (unused beyond the name); ``window``: seconds shown at first. ``base``
         (the run's entity path in older files) names nothing now."""
-        name = " · ".join(pretty(part) for part in tab)
+        # "switched" as a group says nothing here: every recording of the kind is one
+        name = " · ".join(pretty(part) for part in tab if part != "switched")
         quantity, unit = self._quantity(trace.output, f"{base} {title} {' '.join(tab)}")
         run = _Run("switched", name, "", window=window, has_xsx=trace.g is not None)
         labels = [pretty(label) for label in trace.labels]
@@ -343,21 +344,23 @@ class _Blueprint:
                              rrb.TimePanel(state="collapsed"))
 
     def switched(self, window, xsx):
-        """y and J side by side, the σ lane, then σ, xᵀSx and the states."""
+        """y tall (its axis then gets ticks every 0.1 or so) over the σ lane; J, σ, xᵀSx
+        and the states in a column beside them."""
         rrb = self.rrb
-        top = self.give(rrb.Horizontal(
-            self.plot("/y", "y: switched run (grey band) and each loop alone", window),
-            self.plot("/J", "running J = ∫₀ᵗ y² dt", window), column_shares=(2.0, 1.0)),
-            "/outputs")
         lane = self.give(rrb.StateTimelineView(origin=f"/{LANE}", name="σ: mode 1, mode 2 "
                                                "or sliding, at its exact switching instants",
                                                time_view=self.time_axis(window)), "/lane")
-        bottom = [self.plot("/sigma", "σ, and 1 + γ while sliding", window)]
+        main = self.give(rrb.Vertical(
+            self.plot("/y", "y: switched run (grey band) and each loop alone", window), lane,
+            row_shares=(3.2, 0.5)), "/main")
+        side = [self.plot("/J", "running J = ∫₀ᵗ y² dt", window),
+                self.plot("/sigma", "σ, and 1 + γ while sliding", window)]
         if xsx:
-            bottom.append(self.plot("/xSx", "xᵀSx (σ = 2 where > 0)", window))
-        bottom.append(self.plot("/states", "states, each ÷ its max |x|", window))
-        row = self.give(rrb.Horizontal(*bottom), "/bottom")
-        return self.give(rrb.Vertical(top, lane, row, row_shares=(3.6, 0.7, 1.9)), "/views")
+            side.append(self.plot("/xSx", "xᵀSx (σ = 2 where > 0)", window))
+        side.append(self.plot("/states", "states, each ÷ its max |x|", window))
+        column = self.give(rrb.Vertical(*side, row_shares=[1.4] + [1.0] * (len(side) - 1)),
+                           "/side")
+        return self.give(rrb.Horizontal(main, column, column_shares=(2.0, 1.0)), "/views")
 
     def alone(self, window):
         return self.give(self.rrb.Vertical(self.plot("/y", "y of each loop alone", window)),
