@@ -69,11 +69,12 @@ browser-check: reports/index.html $(EXAMPLE) reports/physics/report.html
 	$(PY) tests/browser_check.py reports/index.html $(CHAPTERS:%=reports/%/report.html) \
 		$(EXAMPLE) reports/physics/report.html
 
-# Open every recording in the rerun web viewer (headless Chromium, 10-60 s each): fails on
-# a blank or error-showing viewer; the screenshots go to reports/screenshots/.
+# Open every recording in the rerun web viewer (headless Chromium, 10-30 s each): fails on
+# a blank or error-showing viewer, or a recording that takes over 5 s to appear once the
+# viewer has started; the screenshots go to reports/screenshots/.
 recording-check: reports/index.html $(EXAMPLE) reports/physics/report.html
 	$(PY) tests/rerun_check.py $(foreach c,$(CHAPTERS),reports/$(c)/$(c).rrd) \
-		reports/studies/two_points/two_points.rrd
+		reports/studies/two_points/two_points.rrd reports/physics/physics.rrd
 
 # From machine data to the models, and the designs through a fault (about a minute).
 physics: reports/physics/report.html

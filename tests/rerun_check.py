@@ -3,16 +3,22 @@ would see, and check each recording's default blueprint as stored in the file.
 
 For each ``.rrd``:
 
-* **blueprint, from the file** (``rerun.chunk.RrdReader``): there is a default
-  blueprint; every text-document view's origin holds exactly one text document (the viewer
-  refuses more: "Can only show one text document at a time"); every view title is short
-  and not an entity path; every view's origin holds data.
+* **blueprints, from the file** (``rerun.chunk.RrdReader``): there is a default
+  blueprint (one per application: a file holds one recording per run, each kind of run
+  with its blueprint); every text-document view's origin holds exactly one text document
+  in every recording (the viewer refuses more: "Can only show one text document at a
+  time"); every view title is short and not an entity path; every view's origin holds
+  data.
 * **viewer**: ``rerun --serve-web`` serves the file on loopback ports, Chromium loads the
   web viewer, and screenshots are taken over the DevTools protocol every few seconds
   until the recording is on screen (the wasm viewer needs 10–60 s here, more under load).
   The last screenshot must show the recording — not blank, not rerun's welcome page, not
   still loading — with plotted curves (coloured pixels) and no error banner (rerun draws
   view errors on a pink band with a red icon). It is kept in ``reports/screenshots``.
+* **time to appear**: from the viewer's "App started." on its console (its wasm bundle's
+  own 5–20 s are not the recording's) to the first screenshot that shows the recording:
+  above ``--limit`` (default 5 s) fails. Screenshots are about a second apart (each is
+  rendered in software); the load average is printed with the times, as it slows both.
 
 Exit code 1 on any failure (one line per problem). Loopback only; stops what it started.
 
@@ -138,15 +144,16 @@ def classify(png):
     if rgb.std() < 3:
         return "blank"
     near = lambda colour, tol: int((np.abs(rgb - colour).max(axis=2) <= tol).sum())
-    if near(WELCOME_BLUE, 2) > 1000:
-        return "welcome"
     if near(ERROR_BAND, 2) > 300 and near(ERROR_ICON, 12) > 30:
         return "error"
     mx, mn = rgb.max(axis=2), rgb.min(axis=2)
     coloured = ((mx - mn) > 60).mean()          # plotted curves, lanes: saturated pixels
     text = (mx < 80).mean()                     # a text document: dark glyphs
     white = (mn >= 254).mean()                  # the views' background
-    return "loaded" if white > 0.3 and (coloured > 0.002 or text > 0.005) else "loading"
+    if white > 0.3 and (coloured > 0.002 or text > 0.005):
+        return "loaded"
+    # the welcome page: its selected entry is blue, as a selected recording's is
+    return "welcome" if near(WELCOME_BLUE, 2) > 1000 else "loading"
 
 
 @dataclass

@@ -292,3 +292,39 @@ def test_a_loop_alone_that_dwarfs_the_switched_run_is_cut_and_named_so():
 def test_running_energy_is_the_trapezoid_integral():
     t = np.linspace(0, 2, 2001)
     np.testing.assert_allclose(running_energy(t, np.ones_like(t)), t, rtol=1e-12)
+
+
+def test_viewer_check_fails_a_recording_that_appears_after_the_limit(monkeypatch, tmp_path):
+    """The time itself is measured by rerun_check against a real viewer; here only what
+    it does with it: above the limit, or never seen, is a problem; within it is not."""
+    shown = {"late": rerun_check.Viewing("loaded", appeared=7.5, settled=9.0, step=1.0),
+             "quick": rerun_check.Viewing("loaded", appeared=3.0, settled=4.0, step=1.0),
+             "never": rerun_check.Viewing("loading", step=1.0)}
+    monkeypatch.setattr(rerun_check, "render", lambda path, shot, timeout: shown[path.stem])
+    problems = {name: rerun_check.check_viewer(tmp_path / f"{name}.rrd", tmp_path / "s.png",
+                                               60.0, 5.0)[1] for name in shown}
+    assert problems["quick"] == []
+    assert len(problems["late"]) == 1 and "appeared 7.5 s" in problems["late"][0]
+    assert len(problems["never"]) == 1 and "'loading'" in problems["never"][0]
+
+
+def test_classify_tells_a_recording_from_the_welcome_page():
+    import io
+    from PIL import Image
+
+    def png(draw):
+        img = np.full((200, 300, 3), 255, np.uint8)
+        draw(img)
+        buf = io.BytesIO()
+        Image.fromarray(img).save(buf, format="PNG")
+        return buf.getvalue()
+
+    def welcome(img):
+        img[:] = 250                                   # the welcome page's light grey
+        img[10:50, 0:60] = rerun_check.WELCOME_BLUE    # its selected entry
+
+    def recording(img):
+        img[10:50, 0:60] = rerun_check.WELCOME_BLUE    # a selected recording, also blue
+        img[100:103, 50:250] = (31, 119, 180)          # a plotted curve on white views
+    assert rerun_check.classify(png(welcome)) == "welcome"
+    assert rerun_check.classify(png(recording)) == "loaded"
