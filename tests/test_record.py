@@ -328,3 +328,16 @@ def test_classify_tells_a_recording_from_the_welcome_page():
         img[100:103, 50:250] = (31, 119, 180)          # a plotted curve on white views
     assert rerun_check.classify(png(welcome)) == "welcome"
     assert rerun_check.classify(png(recording)) == "loaded"
+
+
+def test_the_first_switched_run_is_the_last_recording_the_viewer_opens(written):
+    """The web viewer opens the last recording of a file: the first switched run."""
+    path, _, _ = written
+    reader, by_name = stores(path)
+    import subprocess
+    from pipeline.present.record import _rerun_cli
+    printed = subprocess.run([_rerun_cli(), "rrd", "print", str(path)], capture_output=True,
+                             text=True).stdout
+    ids = [store.recording_id for store in by_name.values()]
+    last = max(ids, key=lambda i: printed.rfind(i))
+    assert by_name[NAMES[("mB", "d_delta")]].recording_id == last

@@ -123,8 +123,8 @@ class Recording:
     def _quantity(self, output, text=""):
         """``"Δδ (rad)"`` for the output; its name is looked for in ``text`` when unknown."""
         if output is None:
-            output = next((n for n in self.units if re.search(rf"(?<!\w){n}(?!\w)", text)),
-                          None)
+            output = next((n for n in self.units
+                           if re.search(rf"(?<!\w){re.escape(n)}(?!\w)", text)), None)
         if output is None:
             return "y", ""
         unit = self.unit_of(output)
@@ -133,9 +133,9 @@ class Recording:
     # -- what chapters and studies log -----------------------------------------------------
     def switched_run(self, base, tab, title, trace, window=None):
         """A switched run's recording (see the module docstring), named after ``tab``
-        (``(group, run)``, e.g. ``("scenario 1", "mB · Δδ")``); ``title``: the run's short
-        name (unused beyond the name); ``window``: seconds shown at first. ``base``
-        (the run's entity path in older files) names nothing now."""
+        (``(group, run)``, e.g. ``("scenario 1", "mB · Δδ")``); ``window``: seconds shown
+        at first. ``base`` (the run's entity path) and ``title`` are searched for the
+        output's name when the trace does not know it (its unit labels y and J)."""
         # "switched" as a group says nothing here: every recording of the kind is one
         name = " · ".join(pretty(part) for part in tab if part != "switched")
         quantity, unit = self._quantity(trace.output, f"{base} {title} {' '.join(tab)}")
@@ -182,7 +182,7 @@ class Recording:
 
     def write(self, path):
         """Write every run as a recording of its own into ``path`` (one file, with its
-        footer): each is written apart, then ``rerun rrd merge`` joins them."""
+        footer): each is written apart, then joined (:func:`_merge`)."""
         path = Path(path)
         with tempfile.TemporaryDirectory() as tmp:
             parts, first = [], set()
@@ -198,9 +198,12 @@ class Recording:
             _merge(parts, path)
 
     def _ordered(self):
-        """The switched runs first (the viewer opens the first recording)."""
-        return [r for r in self.items if r.kind == "switched"] + \
-               [r for r in self.items if r.kind != "switched"]
+        """The order in the file: the viewer opens its last recording, so the first
+        switched run comes last (the Sources list sorts them by name anyway)."""
+        runs = [r for r in self.items if r.kind != "switched"] + \
+               [r for r in self.items if r.kind == "switched"]
+        first = next((k for k, r in enumerate(runs) if r.kind == "switched"), None)
+        return runs if first is None else runs[:first] + runs[first + 1:] + [runs[first]]
 
 
 # -- what a switched run logs --------------------------------------------------------------
@@ -436,12 +439,14 @@ def _rerun_cli():
 
 
 def _merge(parts, path):
-    """``rerun rrd merge`` of the recordings ``parts`` into ``path`` (errors name it)."""
-    done = subprocess.run([_rerun_cli(), "rrd", "merge", *map(str, parts), "-o", str(path)],
+    """The recordings ``parts`` into one file ``path``, in their order, with a footer:
+    ``rerun rrd filter`` with nothing to filter (``rrd merge`` would order the
+    recordings at random, and the viewer opens the last one)."""
+    done = subprocess.run([_rerun_cli(), "rrd", "filter", *map(str, parts), "-o", str(path)],
                           capture_output=True, text=True)
     if done.returncode != 0:
         tail = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
-        raise RuntimeError(f"{path}: rerun rrd merge failed: {tail}")
+        raise RuntimeError(f"{path}: rerun rrd filter failed: {tail}")
 
 
 class _Writer:
