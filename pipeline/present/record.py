@@ -4,8 +4,10 @@ blueprint ids derived from the recording id and the view's place).
 
 The file holds **one recording per run**, listed by name under *Sources* in the viewer's
 left panel, and one default blueprint per kind of run, so the viewer lays out a handful of
-views whatever the number of runs (a blueprint of 150 views took the web viewer over half
-a minute to open; six views and a document open in a few seconds):
+views whatever the number of runs: what the web viewer takes to open a file grows with its
+views (chapter 6 with 151 views: 46 s after the viewer's start, with 9: 11–15 s, while a
+one-curve file took 15–21 s; 2 cores at load 12–24). The viewer opens the file's last
+recording: the first switched run is written last.
 
 * a **switched run** (:meth:`Recording.switched_run`): its output y with the two loops run
   alone on the same axes (the switched run a wide light grey band drawn first, each loop a
