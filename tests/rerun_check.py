@@ -227,7 +227,10 @@ def poll(port, url, shot, timeout):
     seen, previous, last, busy0 = Viewing("loading"), None, time.monotonic(), None
     while time.monotonic() < deadline:
         time.sleep(POLL)
-        png = base64.b64decode(page.call("Page.captureScreenshot", format="png")["data"])
+        shot_data = page.call("Page.captureScreenshot", format="png").get("data")
+        if shot_data is None:           # the page was busy or navigating: try again
+            continue
+        png = base64.b64decode(shot_data)
         now = time.monotonic()
         seen.step, last = max(seen.step, now - last), now
         shot.write_bytes(png)
@@ -268,8 +271,8 @@ class DevTools:
 
     def busy(self):
         """Seconds the page's main thread has run tasks so far."""
-        metrics = self.call("Performance.getMetrics")["metrics"]
-        return next(m["value"] for m in metrics if m["name"] == "TaskDuration")
+        metrics = self.call("Performance.getMetrics").get("metrics", [])
+        return next((m["value"] for m in metrics if m["name"] == "TaskDuration"), 0.0)
 
     def close(self):
         self.ws.close()
