@@ -330,8 +330,9 @@ def test_classify_tells_a_recording_from_the_welcome_page():
     assert rerun_check.classify(png(recording)) == "loaded"
 
 
-def test_the_first_switched_run_is_the_last_recording_the_viewer_opens(written):
-    """The web viewer opens the last recording of a file: the first switched run."""
+def test_the_run_filling_the_window_is_the_last_recording_the_viewer_opens(written):
+    """The web viewer opens the last recording of a file: the first switched run of the
+    longest window (mB · Δδ switches for seconds, δB · Δω settles within one)."""
     path, _, _ = written
     reader, by_name = stores(path)
     import subprocess

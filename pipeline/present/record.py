@@ -7,7 +7,7 @@ left panel, and one default blueprint per kind of run, so the viewer lays out a 
 views whatever the number of runs: what the web viewer takes to open a file grows with its
 views (chapter 6 with 151 views: 46 s after the viewer's start, with 9: 11–15 s, while a
 one-curve file took 15–21 s; 2 cores at load 12–24). The viewer opens the file's last
-recording: the first switched run is written last.
+recording: the switched run that fills the shared time window is written last.
 
 * a **switched run** (:meth:`Recording.switched_run`): its output y with the two loops run
   alone on the same axes (the switched run a wide light grey band drawn first, each loop a
@@ -200,12 +200,18 @@ class Recording:
             _merge(parts, path)
 
     def _ordered(self):
-        """The order in the file: the viewer opens its last recording, so the first
-        switched run comes last (the Sources list sorts them by name anyway)."""
+        """The order in the file: the viewer opens its last recording, so the default run
+        comes last (the Sources list sorts them by name anyway): the first switched run
+        of the longest window, which is the window every run's views open on, so that
+        the run first seen fills it."""
         runs = [r for r in self.items if r.kind != "switched"] + \
                [r for r in self.items if r.kind == "switched"]
-        first = next((k for k, r in enumerate(runs) if r.kind == "switched"), None)
-        return runs if first is None else runs[:first] + runs[first + 1:] + [runs[first]]
+        switched = [k for k, r in enumerate(runs) if r.kind == "switched"]
+        if not switched:
+            return runs
+        span = lambda k: np.inf if runs[k].window is None else runs[k].window
+        first = max(switched, key=lambda k: (span(k), -k))
+        return runs[:first] + runs[first + 1:] + [runs[first]]
 
 
 # -- what a switched run logs --------------------------------------------------------------
