@@ -56,6 +56,7 @@ _NAMES = re.compile(r"(?<![\w])(" + "|".join(PRETTY) + r")(?![\w])")
 UNITS = {"d_delta": "rad", "d_omega": "pu", "d_Eq": "pu", "d_Efd": "pu"}
 OFF_SCALE = 50.0     # a loop alone this many times larger than the switched run is cut there
 LANE = "σ"           # the lane's entity: the viewer prints its path above the lane
+BUSY_SWITCHES = 10   # the run the viewer opens on switches at least this often, if one does
 SWITCHED_APP, ALONE_APP = "", "-loops-alone"      # application id suffixes (ASCII)
 
 
@@ -94,6 +95,7 @@ class _Run:
     items: list = field(default_factory=list)
     window: float | None = None
     has_xsx: bool = False
+    switches: int = 0
 
 
 class Recording:
@@ -141,7 +143,8 @@ class Recording:
         # "switched" as a group says nothing here: every recording of the kind is one
         name = " · ".join(pretty(part) for part in tab if part != "switched")
         quantity, unit = self._quantity(trace.output, f"{base} {title} {' '.join(tab)}")
-        run = _Run("switched", name, "", window=window, has_xsx=trace.g is not None)
+        run = _Run("switched", name, "", window=window, has_xsx=trace.g is not None,
+                   switches=trace.n_switches)
         labels = [pretty(label) for label in trace.labels]
         _log_outputs(run, trace, labels, quantity, unit)
         _log_sigma(run, trace, labels[:-1])
@@ -202,15 +205,17 @@ class Recording:
     def _ordered(self):
         """The order in the file: the viewer opens its last recording, so the default run
         comes last (the Sources list sorts them by name anyway): the first switched run
-        of the longest window, which is the window every run's views open on, so that
-        the run first seen fills it."""
+        of the longest window (the window every run's views open on, so that the run
+        first seen fills it) that switches at least :data:`BUSY_SWITCHES` times (σ's
+        views then show something), else the first of the longest window."""
         runs = [r for r in self.items if r.kind != "switched"] + \
                [r for r in self.items if r.kind == "switched"]
         switched = [k for k, r in enumerate(runs) if r.kind == "switched"]
         if not switched:
             return runs
         span = lambda k: np.inf if runs[k].window is None else runs[k].window
-        first = max(switched, key=lambda k: (span(k), -k))
+        longest = [k for k in switched if span(k) == max(span(j) for j in switched)]
+        first = next((k for k in longest if runs[k].switches >= BUSY_SWITCHES), longest[0])
         return runs[:first] + runs[first + 1:] + [runs[first]]
 
 
