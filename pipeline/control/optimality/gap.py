@@ -13,6 +13,9 @@ from pipeline.errors import SwitchingError
 ALG_I_HORIZONS = (1, 4, 8)
 LM_GAMMAS = np.logspace(-2, 4, 7)            # the Lyapunov–Metzler line search's γ (and 0)
 LM_GAMMAS_FULL = np.logspace(-3, 4, 22)      # the thorough search (``thorough=True``)
+# The DP law prunes its quadratics on directions of the unit sphere in R^n; beyond this many
+# states it takes minutes a row (52-state grid models), so it is left out and the row says so.
+DP_MAX_STATES = 12
 
 
 def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, thorough=False,
@@ -28,7 +31,8 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, thorough=Fal
     bracket).
 
     ``dp``: the value-iteration law (:mod:`pipeline.control.optimality.value_iteration`), its
-    J over [0, ∞) simulated exactly and its value V(x₀) (an achievable cost).
+    J over [0, ∞) simulated exactly and its value V(x₀) (an achievable cost); not run on
+    loops of more than ``DP_MAX_STATES`` states (the row's note says so).
     ``thorough``: also the best timed open-loop schedule (≤ 3 switches, Nelder–Mead; about
     1 s a row) and the Lyapunov–Metzler search on 22 γ instead of 7."""
     from pipeline.control.switching import switching_matrix
@@ -84,7 +88,10 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, thorough=Fal
         row["timed_schedule"] = " → ".join(
             [f"A{m + 1} {t:.3g} s" for m, t in zip(timed.modes, timed.durations)]
             + [f"A{timed.modes[-1] + 1} ∞"])
-    if dp:
+    if dp and A1.shape[0] > DP_MAX_STATES:
+        row["note"] = "; ".join(filter(None, [row["note"], (
+            f"DP law not run: {A1.shape[0]} states > DP_MAX_STATES = {DP_MAX_STATES}")]))
+    elif dp:
         row.update(_dp_columns(A1, A2, C, x0, horizon, thorough))
     stuck = [f"{name}: x ↛ 0 by t = {r.T:g} s (tail bound {r.tail:.3g}: the lower bound "
              "does not apply)" for name, r in laws.items()
