@@ -22,7 +22,6 @@
 # %%
 import numpy as np
 import pandas as pd
-from scipy.linalg import eigvals, solve_continuous_lyapunov
 
 from pipeline.present import figures
 from pipeline.replication import implied
@@ -379,16 +378,6 @@ art.add_table("table5_6_lqr_vs_lqg", pd.DataFrame(noisy_stats),
               "pipeline.control.stochastic")
 
 
-def transmission_zeros(A, B, C):
-    """The finite zeros of C (sI − A)⁻¹ B (single input and output): the finite
-    generalized eigenvalues of the Rosenbrock pencil."""
-    n = A.shape[0]
-    pencil = np.block([[A, B], [C, np.zeros((1, 1))]])
-    mass = np.block([[np.eye(n), np.zeros((n, 1))], [np.zeros((1, n + 1))]])
-    lam = eigvals(pencil, mass)
-    return lam[np.isfinite(lam)]
-
-
 def shown_zero(z, floor=1e-9):
     """A transmission zero as text, rounding off what is below ``floor`` (the structural
     zero at the origin comes out as ±1e-14 and would differ between machines)."""
@@ -404,30 +393,21 @@ def lqg_noise_scale(x):
     LQG one also with the process noise alone."""
     Bx, L = model.input_column(x), kalman[x]
     W, V = W_SCALE * Bx.T @ Bx, V_SCALE * C @ C.T
-    F, N = lqg_loop(model.A, Bx, C, Bx, indiv[x].K, L)
-    noise = np.block([[W, np.zeros((1, 1))], [np.zeros((1, 1)), V]])
-    lqr_cov = solve_continuous_lyapunov(model.A - Bx @ indiv[x].K, -Bx @ W @ Bx.T)
-    lqg_cov = solve_continuous_lyapunov(F, -N @ noise @ N.T)
-    noise[1, 1] = 0.0
-    process_cov = solve_continuous_lyapunov(F, -N @ noise @ N.T)
-    poles, vectors = np.linalg.eig(model.A - L @ C)
-    slow = vectors[:, np.argmax(poles.real)].real
+    scale = stochastic.noise_scale(model.A, Bx, C, indiv[x].K, L, W, V, STATES.index(OUT))
     L_printed = np.array([[parse_printed(v)[0]] for v in printed[f"L/{x}"]["printed"]])
-    zeros = transmission_zeros(model.A, Bx, C)
-    w = STATES.index(OUT)
     return {"input": x, "BtB": float((Bx.T @ Bx)[0, 0]), "W": float(W[0, 0]),
             "W_over_V": float(W[0, 0] / V[0, 0]),
-            "slowest_filter_pole": float(poles.real.max()),
+            "slowest_filter_pole": scale.slowest_filter_pole,
             "slowest_filter_pole_printed_L": float(
                 np.linalg.eigvals(model.A - L_printed @ C).real.max()),
-            "time_constant_s": float(-1 / poles.real.max()),
+            "time_constant_s": -1 / scale.slowest_filter_pole,
             "zeros_dw_over_u": " ".join(
-                shown_zero(z) for z in sorted(zeros, key=lambda z: (z.real, z.imag))),
+                shown_zero(z) for z in sorted(scale.zeros, key=lambda z: (z.real, z.imag))),
             "slow_mode_direction": " ".join(
-                f"{v:.3g}" for v in slow / slow[np.abs(slow).argmax()]),
-            "std_dw_LQR": float(np.sqrt(lqr_cov[w, w])),
-            "std_dw_LQG": float(np.sqrt(lqg_cov[w, w])),
-            "std_dw_LQG_process_only": float(np.sqrt(process_cov[w, w])),
+                f"{v:.3g}" for v in scale.slow_direction),
+            "std_dw_LQR": scale.std_lqr,
+            "std_dw_LQG": scale.std_lqg,
+            "std_dw_LQG_process_only": scale.std_lqg_process_only,
             f"max_abs_dw_LQR_seed{SEEDS[0]}": float(np.abs(noisy[(x, "LQR")][:, 0]).max()),
             f"max_abs_dw_LQG_seed{SEEDS[0]}": float(np.abs(noisy[(x, "LQG")][:, 0]).max())}
 
@@ -458,8 +438,7 @@ art.add_table("lqg_noise_scale", noise_scale, "Figs 5.7–5.8, the size of Δω 
               "input: BᵀB, W = 10·BᵀB and W/V, the Kalman filter's slowest pole (ours and "
               "from the printed L) and its time constant, the zeros of Δω/u, Δω's stationary "
               "standard deviation under LQR and LQG (Lyapunov equation), and the largest "
-              f"|Δω| of seed {SEEDS[0]} in the figure", "chapters/chapter5.py "
-              "(scipy.linalg.solve_continuous_lyapunov, scipy.linalg.eigvals)", verdict_column="")
+              f"|Δω| of seed {SEEDS[0]} in the figure", "pipeline.control.stochastic.noise_scale", verdict_column="")
 art.report.text(LQG_SCALE_WHY)
 art.add_figure("fig5_7_lqr_vs_lqg", figures.response_grid,
                ([(x, OUT, {"LQR": noisy[(x, "LQR")][:, 0], "LQG": noisy[(x, "LQG")][:, 0]})

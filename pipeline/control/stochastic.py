@@ -10,11 +10,14 @@ noisy result is reproducible bit for bit from its recorded seed.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg import block_diag, expm
 
 __all__ = ["discretize", "noise_factor", "simulate", "steady_state_error",
-           "lqr_measured_loop", "common_noise"]
+           "lqr_measured_loop", "common_noise", "transmission_zeros", "NoiseScale",
+           "noise_scale"]
 
 
 def discretize(F, G, W, h):
@@ -123,3 +126,58 @@ def common_noise(*loops):
     if len({N.shape[1] for N in Ns}) != 1:
         raise ValueError("common_noise: every loop needs the same noise inputs")
     return block_diag(*Fs), np.vstack(Ns)
+
+
+def transmission_zeros(A, B, C):
+    """The finite zeros of ``C (sI − A)⁻¹ B`` (one input, one output): the finite
+    generalized eigenvalues of the Rosenbrock pencil."""
+    from scipy.linalg import eigvals
+    n = A.shape[0]
+    pencil = np.block([[A, B], [C, np.zeros((1, 1))]])
+    mass = np.block([[np.eye(n), np.zeros((n, 1))], [np.zeros((1, n + 1))]])
+    lam = eigvals(pencil, mass)
+    return lam[np.isfinite(lam)]
+
+
+@dataclass(frozen=True)
+class NoiseScale:
+    """What sets the size of an output under noise (:func:`noise_scale`).
+
+    Attributes
+    ----------
+    slowest_filter_pole : float
+        The largest real part of the Kalman filter's poles, eig(A − L C) (1/s).
+    slow_direction : numpy.ndarray
+        That pole's eigenvector (real part), scaled to 1 at its largest entry.
+    zeros : numpy.ndarray
+        The finite zeros of C (sI − A)⁻¹ B, which the filter's poles approach as W/V grows.
+    std_lqr, std_lqg, std_lqg_process_only : float
+        The output's stationary standard deviation (Lyapunov equation) under state feedback
+        with process noise, under LQG with both noises, and under LQG with process noise alone.
+    """
+    slowest_filter_pole: float
+    slow_direction: np.ndarray
+    zeros: np.ndarray
+    std_lqr: float
+    std_lqg: float
+    std_lqg_process_only: float
+
+
+def noise_scale(A, B, C, K, L, W, V, output):
+    """The size of output ``output`` (a state index) under process noise ``W`` (entering
+    with B) and measurement noise ``V`` (on y = C x): state feedback u = −K x against LQG
+    with the Kalman gain L (:func:`pipeline.control.design.lqg_loop`)."""
+    from scipy.linalg import solve_continuous_lyapunov
+    from pipeline.control.design import lqg_loop
+    F, N = lqg_loop(A, B, C, B, K, L)
+    noise = block_diag(W, V)
+    lqr_cov = solve_continuous_lyapunov(A - B @ K, -B @ W @ B.T)
+    lqg_cov = solve_continuous_lyapunov(F, -N @ noise @ N.T)
+    process = block_diag(W, np.zeros_like(V))
+    process_cov = solve_continuous_lyapunov(F, -N @ process @ N.T)
+    poles, vectors = np.linalg.eig(A - L @ C)
+    slow = vectors[:, np.argmax(poles.real)].real
+    return NoiseScale(float(poles.real.max()), slow / slow[np.abs(slow).argmax()],
+                      transmission_zeros(A, B, C), float(np.sqrt(lqr_cov[output, output])),
+                      float(np.sqrt(lqg_cov[output, output])),
+                      float(np.sqrt(process_cov[output, output])))
