@@ -240,9 +240,11 @@ def test_dp_law_in_a_study_does_no_worse_than_algorithm_II_here():
     assert (Jdp <= Jii * (1 + 1e-3)).all()       # measured: 0.3-0.5 % lower on this study
 
 
-def test_a_row_of_many_states_leaves_the_dp_law_out_and_says_so():
-    from pipeline.control.optimality.gap import DP_MAX_STATES, gap_row
-    A1, A2, C, x0 = next(_pairs(7, 1, n=DP_MAX_STATES + 1))
-    row = gap_row(A1, A2, C, x0, 10.0, metzler=False)
-    assert "DP_J_inf" not in row and f"{DP_MAX_STATES + 1} states" in row["note"]
+def test_a_row_of_many_states_leaves_the_dp_and_lm_laws_out_and_says_so():
+    from pipeline.control.optimality.gap import DP_MAX_STATES, LM_MAX_STATES, gap_row
+    n = max(DP_MAX_STATES, LM_MAX_STATES) + 1
+    A1, A2, C, x0 = next(_pairs(7, 1, n=n))
+    row = gap_row(A1, A2, C, x0, 10.0)
+    assert "DP_J_inf" not in row and not np.isfinite(row.get("LM_J_inf", np.nan))
+    assert "DP law not run" in row["note"] and "Lyapunov–Metzler law not run" in row["note"]
     assert row["bound"] <= row["II_J_inf"] * (1 + 1e-9)       # the rest of the row is there

@@ -16,6 +16,7 @@ LM_GAMMAS_FULL = np.logspace(-3, 4, 22)      # the thorough search (``thorough=T
 # The DP law prunes its quadratics on directions of the unit sphere in R^n; beyond this many
 # states it takes minutes a row (52-state grid models), so it is left out and the row says so.
 DP_MAX_STATES = 12
+LM_MAX_STATES = 12    # the same for the Lyapunov–Metzler line search (an SDP with N n×n P's per γ)
 
 
 def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, thorough=False,
@@ -32,7 +33,8 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, thorough=Fal
 
     ``dp``: the value-iteration law (:mod:`pipeline.control.optimality.value_iteration`), its
     J over [0, ∞) simulated exactly and its value V(x₀) (an achievable cost); not run on
-    loops of more than ``DP_MAX_STATES`` states (the row's note says so).
+    loops of more than ``DP_MAX_STATES`` states (the row's note says so); the
+    Lyapunov–Metzler law likewise beyond ``LM_MAX_STATES``.
     ``thorough``: also the best timed open-loop schedule (≤ 3 switches, Nelder–Mead; about
     1 s a row) and the Lyapunov–Metzler search on 22 γ instead of 7."""
     from pipeline.control.switching import switching_matrix
@@ -63,6 +65,11 @@ def gap_row(A1, A2, C, x0, horizon, metzler=True, algorithm_I=None, thorough=Fal
         laws["min"] = infinite_horizon_J(A1, A2, S, C, x0,
                                          lambda x: min(x @ P1 @ x, x @ P2 @ x), horizon,
                                          **simulate_kw)
+    if metzler and A1.shape[0] > LM_MAX_STATES:
+        metzler = False
+        row["note"] = "; ".join(filter(None, [row["note"], (
+            f"Lyapunov–Metzler law not run: {A1.shape[0]} states > LM_MAX_STATES = "
+            f"{LM_MAX_STATES}")]))
     if metzler:
         try:
             lm = lyapunov_metzler(A1, A2, C, x0, np.r_[0.0, LM_GAMMAS_FULL if thorough
