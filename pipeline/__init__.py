@@ -20,7 +20,7 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-__all__ = ["Model", "Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
+__all__ = ["Model", "Lqr", "Lqg", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmI",
            "AlgorithmII", "MinSwitching", "LyapunovMetzler", "ValueIteration", "Disturbance", "Experiment", "Study", "StudyResult", "RunKey",
            "design_loop", "run_study", "load_study"]
 

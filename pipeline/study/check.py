@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.study.spec import (SAMPLE_STEP, AlgorithmII, Experiment, LyapunovMetzler, MinSwitching,
-                                 ValueIteration)
+from pipeline.study.spec import (SAMPLE_STEP, AlgorithmII, Experiment, Lqg, LyapunovMetzler,
+                                 MinSwitching, ValueIteration)
 
 __all__ = ["validate_study"]
 
@@ -83,6 +83,12 @@ def _check_names(study):
             raise DataError(study.source, f"pairs[{i}].alternate",
                             f"the same loop as the master ({pair.master!r}): a pair switches "
                             "between two different loops")
+        kinds = [isinstance(by_name[getattr(pair, r)].method, Lqg)
+                 for r in ("master", "alternate")]
+        if kinds[0] != kinds[1]:
+            raise DataError(study.source, f"pairs[{i}]", "pairs an LQG loop with a "
+                            "state-feedback loop: their state spaces differ ([x; x̂] and x), "
+                            "a switched loop needs one state vector")
         states = [study.points[by_name[getattr(pair, r)].point].states
                   for r in ("master", "alternate")]
         if states[0] != states[1]:
@@ -91,6 +97,20 @@ def _check_names(study):
                             f"{', '.join(states[1])}): a switched loop needs one state vector")
     if not study.experiments:
         raise DataError(study.source, "experiments", "the study has no experiment")
+    for loop in study.loops:
+        if isinstance(loop.method, Lqg):
+            _check_measure(study, loop)
+
+
+def _check_measure(study, loop):
+    """An LQG loop's measured states exist on its point, once each."""
+    states, key = study.points[loop.point].states, f"loops.{loop.name}.measure"
+    if not loop.method.measure or len(set(loop.method.measure)) != len(loop.method.measure):
+        raise DataError(study.source, key, "must name one or more different states")
+    for name in loop.method.measure:
+        if name not in states:
+            raise DataError(study.source, key, f"no state {name!r} on point {loop.point} "
+                            f"(states: {', '.join(states)})")
 
 
 def _state_vector(study, exp, point):

@@ -8,8 +8,10 @@ Schema (``data/README.md`` has it in full; ``data/studies/two_points.toml`` is a
     horizon = 20.0                 # s
     states = [...]; inputs = [...] # defaults for every point
     [points.NAME]   A, B, optional states, inputs, location
-    [loops.NAME]    point, input or inputs, method = lqr | place | multistage | gain, and
-                    rule, Q, R, output (lqr); poles (place); stages, growth (multistage); K
+    [loops.NAME]    point, input or inputs, method = lqr | lqg | place | multistage | gain,
+                    and rule, Q, R, output (lqr); those and measure, W, V (lqg: Kalman
+                    filter on the measured states, noise W·BᵀB and V·CCᵀ, defaults 10, 0.1);
+                    poles (place); stages, growth (multistage); K
     [law]           algorithm = "II" (output) | "I" (partner) | "min" (output: min-switching)
                     | "lm" (output: Lyapunov–Metzler) | "dp" (output, h: the DP law)
     [[pairs]]       master, alternate, optional name, optional [pairs.law]
@@ -32,15 +34,15 @@ from pipeline.io.model_file import parse_models
 from pipeline.io.values import read_toml
 from pipeline.study.check import validate_study
 from pipeline.study.spec import (MAX_EVENTS, AlgorithmI, AlgorithmII, Disturbance, Experiment, Gain, Loop,
-                                 Lqr, Multistage, Pair, Place, Study)
+                                 Lqg, Lqr, Multistage, Pair, Place, Study)
 from pipeline.study.spec import LyapunovMetzler, MinSwitching, ValueIteration
 
-METHODS = ("lqr", "place", "multistage", "gain")
+METHODS = ("lqr", "lqg", "place", "multistage", "gain")
 KNOWN = {"top": {"schema", "name", "title", "horizon", "states", "inputs", "points",
                  "loops", "law", "pairs", "experiments", "max_events", "grid",
                  "devices", "units", "faults", "nonlinear"},
          "loop": {"point", "input", "inputs", "method", "rule", "Q", "R", "output", "poles",
-                  "stages", "growth", "K"},
+                  "stages", "growth", "K", "measure", "W", "V"},
          "law": {"algorithm", "output", "partner", "h"},
          "pair": {"master", "alternate", "name", "law"},
          "experiment": {"name", "output", "x0", "disturbance"},
@@ -63,6 +65,7 @@ def parse_study(doc, path):
     _known(doc, "top", path, "")
     plan = None
     if "faults" in doc or "nonlinear" in doc:    # checked before the grid is linearized
+        _state_feedback_only(doc, path)
         from pipeline.physics.grid.study import fault_plan
         plan = fault_plan(doc, path)
     points = {}
@@ -96,6 +99,15 @@ def parse_study(doc, path):
     if plan is not None:
         study.grid_faults = plan      # run by pipeline.study.grid_faults after the study
     return study
+
+
+def _state_feedback_only(doc, path):
+    """Fault runs (``[[faults]]``) host u = −Kx on the grid's states: no LQG loop."""
+    loops = doc.get("loops")
+    for name, spec in (loops.items() if isinstance(loops, dict) else ()):
+        if isinstance(spec, dict) and spec.get("method") == "lqg":
+            raise DataError(path, f"loops.{name}.method", "fault runs take state-feedback "
+                                                          "loops only (not lqg)")
 
 
 def _max_events(doc, path):
@@ -145,16 +157,15 @@ def _loop(name, spec, path):
 
 
 def _method(method, spec, path, key):
+    if method != "lqg":
+        extra = sorted({"measure", "W", "V"} & set(spec))
+        if extra:
+            raise DataError(path, f"{key}.{extra[0]}", f"only for method = \"lqg\" "
+                                                       f"(this loop's method is {method!r})")
+    if method == "lqg":
+        return _lqg(_lqr(spec, path, key), spec, path, key)
     if method == "lqr":
-        rule = spec.get("rule", "custom" if ("Q" in spec or "R" in spec) else "bryson")
-        if rule not in ("bryson", "boudarel", "custom"):
-            raise DataError(path, f"{key}.rule", f"unknown rule {rule!r} "
-                                                 "(bryson, boudarel, custom)")
-        if rule == "boudarel" and "output" not in spec:
-            raise DataError(path, f"{key}.output", "missing (Boudarel's rule needs C)")
-        Q = _matrix(spec["Q"], path, f"{key}.Q") if "Q" in spec else None
-        R = _matrix(spec["R"], path, f"{key}.R") if "R" in spec else None
-        return Lqr(rule, Q, R, spec.get("output"))
+        return _lqr(spec, path, key)
     if method == "place":
         if "poles" not in spec or not isinstance(spec["poles"], list):
             raise DataError(path, f"{key}.poles", "missing (a list of numbers or strings "
@@ -169,6 +180,30 @@ def _method(method, spec, path, key):
     if "K" not in spec:
         raise DataError(path, f"{key}.K", "missing (the gain, one row per input)")
     return Gain(_matrix(spec["K"], path, f"{key}.K"))
+
+
+def _lqr(spec, path, key):
+    """LQR weights by a rule (bryson, boudarel) or given (custom)."""
+    rule = spec.get("rule", "custom" if ("Q" in spec or "R" in spec) else "bryson")
+    if rule not in ("bryson", "boudarel", "custom"):
+        raise DataError(path, f"{key}.rule", f"unknown rule {rule!r} "
+                                             "(bryson, boudarel, custom)")
+    if rule == "boudarel" and "output" not in spec:
+        raise DataError(path, f"{key}.output", "missing (Boudarel's rule needs C)")
+    Q = _matrix(spec["Q"], path, f"{key}.Q") if "Q" in spec else None
+    R = _matrix(spec["R"], path, f"{key}.R") if "R" in spec else None
+    return Lqr(rule, Q, R, spec.get("output"))
+
+
+def _lqg(lqr, spec, path, key):
+    """An LQG loop: ``lqr``'s gain, a Kalman filter on ``measure`` with noise W, V."""
+    measure = spec.get("measure")
+    if not isinstance(measure, list) or not measure \
+            or not all(isinstance(m, str) for m in measure):
+        raise DataError(path, f"{key}.measure", "missing or not a non-empty list of state "
+                                                "names (the measured outputs)")
+    W, V = (_positive(spec.get(k, d), path, f"{key}.{k}") for k, d in (("W", 10.0), ("V", 0.1)))
+    return Lqg(tuple(measure), lqr.rule, lqr.Q, lqr.R, lqr.output, W, V)
 
 
 def _pole(value, path, key):

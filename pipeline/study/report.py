@@ -40,17 +40,24 @@ def write_study(result, out, script="python -m pipeline study"):
     art.report.heading("Set-up")
     art.report.text(_setup(study))
     art.report.heading("Designs")
-    art.add_table("gains", result.gains(), "Gains per loop and input (u = −Kx)",
+    kalman = result.kalman_gains()
+    art.add_table("gains", result.gains(), "Gains per loop and input (u = −Kx" +
+                  ("; LQG loops: u = −Kx̂)" if len(kalman) else ")"),
                   "pipeline.study.design_loop", verdict_column="")
+    if len(kalman):
+        art.add_table("kalman_gains", kalman, "Kalman gains of the LQG loops (one column of "
+                      "L per measured state; u = −Kx̂ with K above)",
+                      "pipeline.control.design.kalman_gain", verdict_column="")
     eig = result.eigenvalues()
+    of = "A − BK" + (" (LQG loops: lqg_loop's 2n x 2n matrix on [x; x̂])" if len(kalman) else "")
     art.add_figure("poles", figures.pole_map,
                    ({loop: (g["real"] + 1j * g["imag"]).to_numpy()
                      for loop, g in eig.groupby("loop", sort=False)},
                     "Closed-loop poles of every loop"),
                    "Pole map: the closed-loop eigenvalues of every loop (the table below "
-                   "lists them)", "numpy.linalg.eigvals of A − BK")
+                   "lists them)", f"numpy.linalg.eigvals of {of}")
     art.add_table("eigenvalues", eig, "Closed-loop eigenvalues",
-                  "numpy.linalg.eigvals of A − BK", verdict_column="")
+                  f"numpy.linalg.eigvals of {of}", verdict_column="")
     art.add_table("switching_matrices", result.switching_matrices(),
                   "Switching matrix of each pair and experiment (Algorithm II: "
                   "S = −(A2ᵀT0 + T0A2 + CᵀC); Algorithm I: −sym(F1ᵀF2))",
@@ -94,7 +101,7 @@ def _optimality(result, art):
             if e.disturbance is not None:                   # an impulse
                 x0 = x0 + _disturbance_column(study, e, d1.point)
             cases.append(({"pair": pair.label, "experiment": e.name}, d1.A_cl, d2.A_cl,
-                          _output_row(study, e, d1.point), x0))
+                          d1.lift(_output_row(study, e, d1.point)), d1.lift(x0)))
     if not cases:
         return
     art.report.heading("How far from optimal")
@@ -203,7 +210,7 @@ def _recording(result, art):
     study = result.study
     art.recording.units.update(study.units)      # the study file's units label the curves
     for pair in study.pairs:
-        states = list(result.designs[pair.master].point.states)
+        states = list(result.designs[pair.master].states)
         window = _shown_window(result, pair)
         for e in study.experiments:
             loops = {f"{pair.master} (master)": result.runs[RunKey(pair.master, e.name,
@@ -227,4 +234,4 @@ def _recording(result, art):
                           f"{pair.alternate})", {
                               f"{e.name}": result.laws[(pair.label, e.name)]
                               for e in study.experiments},
-                          result.designs[pair.master].point.states)
+                          result.designs[pair.master].states)

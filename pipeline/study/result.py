@@ -34,6 +34,18 @@ class StudyResult:
                              **{f"k_{s}": d.K[i, j] for j, s in enumerate(d.point.states)}})
         return _frame(rows)
 
+    def kalman_gains(self):
+        """One row per LQG loop and measured state: the Kalman gain L's column, named by
+        state (empty without LQG loops)."""
+        rows = []
+        for d in self.designs.values():
+            if d.L is None:
+                continue
+            for i, m in enumerate(d.method.measure):
+                rows.append({"loop": d.name, "point": d.point.name, "measured": m,
+                             **{f"l_{s}": d.L[j, i] for j, s in enumerate(d.point.states)}})
+        return _frame(rows)
+
     def eigenvalues(self):
         """Closed-loop eigenvalues of every loop (sorted by real part)."""
         rows = []
@@ -47,7 +59,7 @@ class StudyResult:
         """Each pair's switching matrix per experiment, one row per matrix row."""
         rows = []
         for (pair, exp), S in self.laws.items():
-            states = self.designs[self._pair(pair).master].point.states
+            states = self.designs[self._pair(pair).master].states
             for i, s in enumerate(states):
                 rows.append({"pair": pair, "experiment": exp, "row": s,
                              **{c: S[i, j] for j, c in enumerate(states)}})

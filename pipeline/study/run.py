@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.control import accuracy, metrics
-from pipeline.control.design import check_magnitudes, lqr_gain, multistage_lqr_gains, place_gain, weights
+from pipeline.control.design import (check_magnitudes, kalman_gain, lqg_loop, lqr_gain,
+                                     multistage_lqr_gains, place_gain, weights)
 from pipeline.control.model import Model
 from pipeline.control.simulate import simulate_linear, simulate_switched
 from pipeline.control.switching import santarelli_matrix, santarelli_vectors, switching_matrix
@@ -19,7 +20,7 @@ from pipeline.runtime.parallel import in_parallel
 from pipeline.study.result import StudyResult
 from pipeline.study.check import (_disturbance_column, _exp_key, _law_output, _output_row,
                                   _pair_key, _state_vector, validate_study)
-from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqr, LyapunovMetzler,
+from pipeline.study.spec import (AlgorithmI, AlgorithmII, Gain, Lqg, Lqr, LyapunovMetzler,
                                  MinSwitching, Multistage, Place, RunKey, ValueIteration)
 
 __all__ = ["Design", "Response", "design_loop", "grid", "measure", "single_response",
@@ -30,7 +31,11 @@ from pipeline.study.spec import SAMPLE_STEP  # noqa: E402,F401  (s, the uniform 
 
 @dataclass
 class Design:
-    """One designed loop: gain ``K`` (u = −Kx), closed loop ``A_cl`` and what it came from."""
+    """One designed loop: gain ``K`` (u = −Kx), closed loop ``A_cl`` and what it came from.
+
+    An LQG loop (``method`` an :class:`~pipeline.study.spec.Lqg`) also has the Kalman gain
+    ``L`` (n x p); its ``A_cl`` is the 2n x 2n loop on ``[x; x̂]`` and u = −K x̂.
+    """
 
     name: str
     point: Model
@@ -38,10 +43,25 @@ class Design:
     method: object
     K: np.ndarray
     A_cl: np.ndarray
+    L: np.ndarray | None = None
 
     @property
     def B(self):
         return self.point.input_columns(self.inputs)
+
+    @property
+    def states(self):
+        """Names of the closed loop's states: the point's, then ``x̂ s`` for an LQG loop."""
+        own = tuple(self.point.states)
+        return own + tuple(f"{s}_hat" for s in own) if self.L is not None else own
+
+    def lift(self, v):
+        """A plant vector or row (n entries) on the loop's states: zeros for x̂ (x̂(0) = 0;
+        outputs and disturbances see the plant only)."""
+        v = np.asarray(v, float)
+        extra = self.A_cl.shape[0] - v.shape[-1]
+        return v if extra == 0 else np.concatenate([v, np.zeros(v.shape[:-1] + (extra,))],
+                                                   axis=-1)
 
 
 @dataclass
@@ -69,7 +89,7 @@ def design_loop(point, inputs, method, name="", where=""):
     point : Model
     inputs : str or tuple of str
         The input(s) the loop uses (columns of ``point.B``).
-    method : Lqr, Place, Multistage or Gain
+    method : Lqr, Lqg, Place, Multistage or Gain
     name : str
         Name of the loop, for the result and for error messages.
     where : str
@@ -92,7 +112,8 @@ def design_loop(point, inputs, method, name="", where=""):
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
             check_magnitudes(point.A, B)
-            K = _gain(point, B, method)
+            K = _gain(point, B, method.lqr if isinstance(method, Lqg) else method)
+            L = _kalman(point, B, method) if isinstance(method, Lqg) else None
     except DataError:
         raise
     except (PipelineError, np.linalg.LinAlgError, ValueError, RuntimeWarning) as exc:
@@ -100,8 +121,22 @@ def design_loop(point, inputs, method, name="", where=""):
     if K.shape != (len(inputs), point.A.shape[0]) or not np.all(np.isfinite(K)):
         raise DesignError(f"{context}: the gain is not a finite {len(inputs)} x "
                           f"{point.A.shape[0]} matrix")
-    return Design(name or f"{point.name}/{'+'.join(inputs)}", point, inputs, method, K,
-                  point.A - B @ K)
+    name = name or f"{point.name}/{'+'.join(inputs)}"
+    if L is None:
+        return Design(name, point, inputs, method, K, point.A - B @ K)
+    C = _measured(point, method)
+    return Design(name, point, inputs, method, K, lqg_loop(point.A, B, C, B, K, L)[0], L)
+
+
+def _measured(point, method):
+    """C of an LQG loop's Kalman filter: the identity's rows of the measured states."""
+    return np.vstack([point.output_row(s) for s in method.measure])
+
+
+def _kalman(point, B, method):
+    """The Kalman gain of an LQG loop: noise ``W·BᵀB`` through B, ``V·CCᵀ`` on y = Cx."""
+    C = _measured(point, method)
+    return kalman_gain(point.A, B, C, method.W * B.T @ B, method.V * C @ C.T)[0]
 
 
 def _gain(point, B, method):
@@ -229,7 +264,8 @@ def run_study(study, progress=False):
         for pair in study.pairs:
             d1, d2 = designs[pair.master], designs[pair.alternate]
             law = pair.law or study.law
-            S = _law_matrix(study, pair, law, d1, d2, _output_row(study, exp, d1.point),
+            C_exp = d1.lift(_output_row(study, exp, d1.point))
+            S = _law_matrix(study, pair, law, d1, d2, C_exp,
                             _plant_run(study, exp, d1, d1)[2][:d1.A_cl.shape[0]])
             names[RunKey(pair.label, exp.name, switched=True)] = \
                 f"{_pair_key(study, pair)} ({pair.label}), {_exp_key(study, exp)} ({exp.name})"
@@ -265,19 +301,19 @@ def _where(study, key):
 def _plant_run(study, exp, design, master):
     """(A, C, x0, augmented) of one loop under one experiment (``master``'s point sets
     x0, C and an impulse's column; a step enters through the loop's own point)."""
-    x0 = _state_vector(study, exp, master.point)
-    C = _output_row(study, exp, master.point)
+    x0 = master.lift(_state_vector(study, exp, master.point))      # an LQG loop: x̂(0) = 0
+    C = master.lift(_output_row(study, exp, master.point))
     A = design.A_cl
     d = exp.disturbance
     if d is None:
         return A, C, x0, False
     if d.kind == "impulse":
-        return A, C, x0 + _disturbance_column(study, exp, master.point), False
+        return A, C, x0 + master.lift(_disturbance_column(study, exp, master.point)), False
     if d.kind != "step":
         raise DataError(study.source, f"{_exp_key(study, exp)}.disturbance.kind",
                         f"unknown kind {d.kind!r} (impulse, step)")
     n = A.shape[0]
-    b = _disturbance_column(study, exp, design.point)
+    b = design.lift(_disturbance_column(study, exp, design.point))
     # the constant state is the size and its column the unit step's: the augmented motion
     # is then linear in (x0, size), as the loops are (a constant 1 would not scale with them)
     w0 = float(d.size)
@@ -302,25 +338,29 @@ class _DPRule:
     matrix: np.ndarray
 
 
+def _lifted_output(study, law, design):
+    return design.lift(_law_output(study, law, design.point))
+
+
 def _law_matrix(study, pair, law, d1, d2, C_exp, x0=None):
     where = _where(study, _pair_key(study, pair))
     try:
         if isinstance(law, AlgorithmII):
-            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            C = C_exp if law.output is None else _lifted_output(study, law, d1)
             return switching_matrix(d1.A_cl, d2.A_cl, C)[0]
         if isinstance(law, AlgorithmI):
             return santarelli_matrix(*santarelli_vectors(d2.A_cl, partner=law.partner))
         if isinstance(law, MinSwitching):
             from pipeline.control.optimality import min_switching_matrix
-            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            C = C_exp if law.output is None else _lifted_output(study, law, d1)
             return min_switching_matrix(d1.A_cl, d2.A_cl, C)[0]
         if isinstance(law, LyapunovMetzler):
             from pipeline.control.optimality import lyapunov_metzler
-            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            C = C_exp if law.output is None else _lifted_output(study, law, d1)
             return lyapunov_metzler(d1.A_cl, d2.A_cl, C, x0).S
         if isinstance(law, ValueIteration):
             from pipeline.control.optimality.value_iteration import dp_law
-            C = C_exp if law.output is None else _law_output(study, law, d1.point)
+            C = C_exp if law.output is None else _lifted_output(study, law, d1)
             n = d1.A_cl.shape[0]
             return _DPRule(dp_law([d1.A_cl, d2.A_cl], C, [x0], study.horizon, h=law.h),
                            np.full((n, n), np.nan))

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 SAMPLE_STEP = 1e-3          # s, uniform grid of Mp, Ts and the figures
 MAX_EVENTS = 5000           # switching events of one switched run, at most (``max_events``)
 
-__all__ = ["Lqr", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmII", "AlgorithmI",
+__all__ = ["Lqr", "Lqg", "Place", "Multistage", "Gain", "Loop", "Pair", "AlgorithmII", "AlgorithmI",
            "MinSwitching", "LyapunovMetzler", "ValueIteration",
            "Disturbance", "Experiment", "Study", "RunKey"]
 
@@ -31,6 +31,34 @@ class Lqr:
         given = [n for n, v in (("Q", self.Q), ("R", self.R)) if v is not None]
         text = f"LQR ({self.rule})" + (f", C = {self.output}" if self.output else "")
         return text + (f", {' and '.join(given)} given" if given else "")
+
+
+@dataclass(frozen=True)
+class Lqg:
+    """LQG: the LQR gain K by the rules of :class:`Lqr` (``rule``, ``Q``, ``R``, ``output``)
+    and a steady-state Kalman filter on the measured states ``measure`` (C: their rows of
+    the identity), with process noise entering through the loop's input columns B,
+    intensity ``W·BᵀB``, and measurement noise ``V·CCᵀ`` (the thesis's chapter 5:
+    W = 10, V = 0.1, the defaults). The loop is ``u = −K x̂`` on the 2n states
+    ``[x; x̂]`` (:func:`pipeline.control.design.lqg_loop`); experiments start with x̂(0) = 0.
+    """
+
+    measure: tuple
+    rule: str = "bryson"
+    Q: object = None
+    R: object = None
+    output: str | None = None
+    W: float = 10.0
+    V: float = 0.1
+
+    @property
+    def lqr(self):
+        """The state-feedback part, as an :class:`Lqr`."""
+        return Lqr(self.rule, self.Q, self.R, self.output)
+
+    def describe(self):
+        return (f"LQG: {self.lqr.describe()}; Kalman filter on {', '.join(self.measure)}, "
+                f"W = {self.W:g}·BᵀB, V = {self.V:g}·CCᵀ")
 
 
 @dataclass(frozen=True)
