@@ -30,6 +30,17 @@ def cost_matrix(A, C):
     return (P + P.T) / 2
 
 
+def hurwitz_cost_matrices(As, C):
+    """``{i: cost_matrix(Aᵢ, C)}`` for the Hurwitz loops among ``As`` (the others left out)."""
+    Ps = {}
+    for i, A in enumerate(As):
+        try:
+            Ps[i] = cost_matrix(A, C)
+        except SwitchingError:
+            pass
+    return Ps
+
+
 def single_J_infinite(A, C, x0):
     """One loop's ``∫₀^∞ yᵀy dt`` from x₀ (Lyapunov)."""
     x0 = np.asarray(x0, float)

@@ -5,8 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.optimality.bound import cost_matrix
-from pipeline.errors import SwitchingError
+from pipeline.control.optimality.bound import cost_matrix, hurwitz_cost_matrices
 
 TIMED_STARTS = {1: ((0.05,), (0.3,), (1.5,)),
                 2: ((0.05, 0.3), (0.3, 0.3), (0.3, 1.5), (1.5, 0.3)),
@@ -52,12 +51,7 @@ def best_timed_switching(As, C, x0, max_switches=3):
 
     from scipy.optimize import minimize
     C = np.atleast_2d(np.asarray(C, float))
-    Ps = {}
-    for i, A in enumerate(As):
-        try:
-            Ps[i] = cost_matrix(A, C)
-        except SwitchingError:
-            pass
+    Ps = hurwitz_cost_matrices(As, C)
     best = None
     for i in Ps:
         J = float(np.asarray(x0) @ Ps[i] @ np.asarray(x0))

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.control.accuracy import Accuracy
-from pipeline.control.optimality.bound import cost_matrix
+from pipeline.control.optimality.bound import hurwitz_cost_matrices
 from pipeline.control.simulate import SLIDING, ModePiece, Run, output_energy_matrix
 from pipeline.errors import SwitchingError
 
@@ -197,12 +197,7 @@ def dp_law(As, C, x0s=(), horizon=10.0, h=H_STEP, directions=None, seed=SEED, to
     As, mode_info = relaxed_modes(loops, relaxed)
     C = np.atleast_2d(np.asarray(C, float))
     Q = C.T @ C
-    Ps = {}
-    for i, A in enumerate(As):
-        try:
-            Ps[i] = cost_matrix(A, C)
-        except SwitchingError:
-            pass
+    Ps = hurwitz_cost_matrices(As, C)
     if not Ps:
         raise SwitchingError("value iteration needs at least one Hurwitz loop")
     n = As[0].shape[0]
