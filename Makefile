@@ -95,17 +95,23 @@ reports/api/index.html: $(DOCS) $(LIB) $(wildcard pipeline/present/templates/pdo
 		-o reports/api $(API_MODULES)
 	@echo "[docs] reports/api/index.html"
 
-# Open the reports in headless Chromium (Debian's `chromium`): screenshot, images, tables.
+# every recording the reports wrote (a large chapter has one file per group of runs);
+# expanded when a recipe runs, after its reports are made
+RECORDINGS = $(wildcard $(CHAPTERS:%=reports/%/*.rrd) reports/studies/*/*.rrd \
+	reports/physics/*.rrd)
+
+# Open the reports in headless Chromium (Debian's `chromium`): screenshot, images, tables;
+# then every recording in the rerun web viewer (recording-check).
 browser-check: reports/index.html $(EXAMPLE) reports/physics/report.html reports/api/index.html
 	$(PY) tests/browser_check.py reports/index.html $(CHAPTERS:%=reports/%/report.html) \
 		$(EXAMPLE) reports/physics/report.html reports/api/index.html
+	$(PY) tests/rerun_check.py $(RECORDINGS)
 
-# Open every recording in the rerun web viewer (headless Chromium, 10-30 s each): fails on
-# a blank or error-showing viewer, or a recording that takes over 5 s to appear once the
-# viewer has started; the screenshots go to reports/screenshots/.
+# Open every recording in the rerun web viewer (headless Chromium, about 15 s each): fails
+# on a blank or error-showing viewer, or a recording that takes over 5 s to appear once
+# handed to a started viewer; the screenshots go to reports/screenshots/.
 recording-check: reports/index.html $(EXAMPLE) reports/physics/report.html
-	$(PY) tests/rerun_check.py $(foreach c,$(CHAPTERS),reports/$(c)/$(c).rrd) \
-		reports/studies/two_points/two_points.rrd reports/physics/physics.rrd
+	$(PY) tests/rerun_check.py $(RECORDINGS)
 
 # From machine data to the models, and the designs through a fault (about a minute).
 physics: reports/physics/report.html

@@ -86,7 +86,7 @@ def _parser():
                  f"Recompute every number {name} of the thesis prints from its models, "
                  f"compare each with the print, test the chapter's claims, and write "
                  f"reports/{name}/ (report.html, comparison.csv, claims.csv, tables, "
-                 f"figures, {name}.rrd).",
+                 f"figures, the recordings {name}*.rrd).",
                  f"python -m pipeline {name}",
                  f"python -m pipeline {name} --model my_models.toml --out /tmp/{name}")
         ch.add_argument("--model", help=f"run {name}'s study on this model file (same "
@@ -216,17 +216,25 @@ def _all(args):
     return _run(_parser().parse_args(["index"]))
 
 
-def _conclusions():
+def _conclusions(reports=ROOT / "reports"):
+    """Write ``reports/conclusions/``: ``claims.csv`` and its HTML view, which the index
+    links (written here, so that no later stage adds a file to this folder)."""
     from pipeline.present.artifacts import CSV_FLOAT
+    from pipeline.present.document import TEMPLATES
+    from pipeline.present.provenance import provenance
+    from pipeline.present.viewer import VIEWER_SUFFIX, csv_page
     from pipeline.replication.claims import collect_conclusions
     from pipeline.runtime.outputs import OutputDir
-    out = OutputDir(ROOT / "reports" / "conclusions", ("conclusions", ""))
-    found = collect_conclusions(ROOT / "reports")
+    out = OutputDir(Path(reports) / "conclusions", ("conclusions", ""))
+    found = collect_conclusions(reports)
+    foot = TEMPLATES.get_template("provenance.html.j2").render(rows=provenance())
     with out:
         found.to_csv(out.path("claims.csv"), index=False, float_format=CSV_FLOAT)
+        out.path("claims.csv" + VIEWER_SUFFIX).write_text(
+            csv_page(out.path("claims.csv"), "../index.html", foot), encoding="utf-8")
     counts = found["verdict"].value_counts()
     print(f"conclusions: {len(found)} claims ({', '.join(f'{v} {n}' for v, n in counts.items())})"
-          f"; reports/conclusions/claims.csv")
+          f"; {Path(reports) / 'conclusions' / 'claims.csv'}")
     return 0
 
 

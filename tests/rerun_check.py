@@ -9,16 +9,24 @@ For each ``.rrd``:
   in every recording (the viewer refuses more: "Can only show one text document at a
   time"); every view title is short and not an entity path; every view's origin holds
   data.
-* **viewer**: ``rerun --serve-web`` serves the file on loopback ports, Chromium loads the
-  web viewer, and screenshots are taken over the DevTools protocol every few seconds
-  until the recording is on screen (the wasm viewer needs 10–60 s here, more under load).
-  The last screenshot must show the recording — not blank, not rerun's welcome page, not
-  still loading — with plotted curves (coloured pixels) and no error banner (rerun draws
-  view errors on a pink band with a red icon). It is kept in ``reports/screenshots``.
-* **time to appear**: from the viewer's "App started." on its console (its wasm bundle's
-  own 5–20 s are not the recording's) to the first screenshot that shows the recording:
-  above ``--limit`` (default 5 s) fails. Screenshots are about a second apart (each is
-  rendered in software); the load average is printed with the times, as it slows both.
+* **viewer**: ``rerun --serve-web`` serves the web viewer on loopback ports and Chromium
+  opens it. Once it has started (``window._handle``), it is handed a small **warm-up**
+  recording (one view of each kind ours use) over the viewer's JavaScript channel API,
+  and drawn: its wasm bundle, shader compilation and first views take 5–10 s in software
+  rendering here whatever the file, and are the viewer's cost, not the recording's
+  (reported as "the viewer's own start"). Then the recording's bytes are handed over the
+  same way, and the frames the page draws are watched (a DevTools screencast, so the
+  clock is not the screenshots'). The last screenshot must show the recording — not the
+  warm-up one, not blank, not still loading — with plotted curves (coloured pixels) and
+  no error banner (rerun draws view errors on a pink band with a red icon). It is kept
+  in ``reports/screenshots``.
+* **time to appear**: from handing the recording over to the first frame from which on
+  the screen stays as it ends (a file of several recordings flicks through them as they
+  arrive; the one the viewer opens is on screen, drawn in full, from then on). Above
+  ``--limit`` (default 5 s) fails. The console is not listened to: with DevTools'
+  Runtime domain on, each of the viewer's thousands of debug lines is serialised, which
+  cost the page about 3 s. The times are CPU-bound (two busy background processes about
+  double them); the load average is printed with them.
 
 Exit code 1 on any failure (one line per problem). Loopback only; stops what it started.
 
@@ -30,6 +38,7 @@ import base64
 import json
 import os
 import shutil
+import select
 import signal
 import socket
 import struct
@@ -45,9 +54,10 @@ import numpy as np
 
 MAX_TITLE = 80                   # characters a view title may have (a wide view's)
 WINDOW = (1600, 900)
-POLL = 0.25                      # s between screenshots (one takes about 1 s itself)
-APPEAR_LIMIT = 5.0               # s from the viewer's start to the recording on screen
-APP_STARTED = "App started."     # what the web viewer logs once its wasm bundle runs
+POLL = 0.25                      # s between polls while the viewer starts
+APPEAR_LIMIT = 5.0               # s from handing the recording over to its being on screen
+QUIET = 2.0                      # s without a new frame: the views have stopped changing
+SAME = 1.0                       # mean |Δ| of the pixels (0–255) of frames that look alike
 WELCOME_BLUE = (24, 106, 221)    # the selected "Welcome to rerun" entry of the welcome page
 ERROR_BAND = (253, 230, 238)     # the pink band under a view's error message
 ERROR_ICON = (236, 0, 79)        # its red icon
@@ -158,24 +168,27 @@ def classify(png):
 
 @dataclass
 class Viewing:
-    """What the viewer showed: the state of the last screenshot, and seconds from the web
-    viewer's start (its console's "App started.") to the first screenshot showing the
-    recording (``appeared``) and to the first of two identical ones (``settled``); None
-    when it never did. ``step``: the longest wait between two screenshots (how finely
-    ``appeared`` is known); ``busy``: the page's main-thread time (DevTools
-    ``TaskDuration``) from the first screenshot after the start to the one that showed
-    the recording, a figure that depends less on the machine's load."""
+    """What the viewer showed: the state of the last screenshot; ``startup``, seconds from
+    the page's navigation to the viewer drawing its first recording (the warm-up one: wasm,
+    shaders, first views — the viewer's own cost, the same for any file); ``appeared``,
+    seconds from handing the viewer our recording to the first frame from which on the
+    screen stays as it ends, and ``settled``, to the last frame (None when it never
+    showed); ``step``: the longest wait between two frames (how finely ``appeared`` is
+    known); ``busy``: the page's main-thread time (DevTools ``TaskDuration``) from handing
+    the recording over to its appearing."""
 
     state: str
+    startup: float | None = None
     appeared: float | None = None
     settled: float | None = None
     step: float = 0.0
-    busy: float | None = None      # s the page's main thread worked from start to appearing
+    busy: float | None = None
 
 
 def render(path, shot, timeout):
-    """Serve ``path``, open it in Chromium, poll screenshots until the recording shows;
-    returns the :class:`Viewing` (the last screenshot is written to ``shot``)."""
+    """Serve the web viewer, open it in Chromium, warm it up, then hand it the bytes of
+    ``path`` and watch its frames; returns the :class:`Viewing` (the last screenshot is
+    written to ``shot``)."""
     rerun, chrome = rerun_executable(), chromium()
     web, grpc, debug = free_port(), free_port(), free_port()
     started = []
@@ -183,19 +196,18 @@ def render(path, shot, timeout):
         try:
             started.append(subprocess.Popen(
                 [rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web),
-                 "--port", str(grpc), str(path)], stdout=subprocess.DEVNULL,
+                 "--port", str(grpc)], stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL, start_new_session=True))
             wait_for_port(web)
-            url = (f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}"
-                   "%2Fproxy")
-            # a blank page first: the viewer is opened once the console is listened to
             started.append(subprocess.Popen(
                 [chrome, *CHROME_FLAGS, f"--user-data-dir={tmp}/chrome",
                  f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--remote-debugging-port={debug}",
                  "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                 start_new_session=True))
             wait_for_port(debug)
-            return poll(debug, url, shot, timeout)
+            warm = warm_up_recording(Path(tmp) / "warm-up.rrd")
+            return watch(debug, f"http://127.0.0.1:{web}/", warm, Path(path).read_bytes(),
+                         shot, timeout)
         finally:
             for proc in reversed(started):      # each tool runs in its own process group
                 try:
@@ -205,69 +217,197 @@ def render(path, shot, timeout):
                 proc.wait(timeout=30)
 
 
-def poll(port, url, shot, timeout):
-    """Open ``url`` in the page, then screenshots every :data:`POLL` s; done at an error,
-    when two screenshots in a row are "loaded" and the same (the data has arrived and the
-    views have settled), or after ``timeout`` s. The clock of :class:`Viewing` starts
-    at the viewer's "App started." (its wasm bundle's 5–20 s are not the recording's)."""
+def warm_up_recording(path):
+    """The bytes of a small recording with one view of each kind ours use (time series,
+    state lane, text document): drawing it first makes the viewer build what any file's
+    first views need, so that the clock of ours measures ours."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+    rec = rr.RecordingStream("rerun-check-warm-up", recording_id="warm-up")
+    rec.save(str(path), default_blueprint=rrb.Blueprint(rrb.Horizontal(
+        rrb.TimeSeriesView(origin="/y", name="y"), rrb.StateTimelineView(origin="/lane"),
+        rrb.TextDocumentView(origin="/document", name="text"))))
+    rec.log("/document", rr.TextDocument("# warm-up\n\n| a | b |\n|---|---|\n| 1 | 2 |",
+                                         media_type="text/markdown"), static=True)
+    for i in range(50):
+        rec.set_time("time", duration=0.02 * i)
+        rec.log("/y", rr.Scalars([np.sin(0.2 * i)]))
+        if i % 10 == 0:
+            rec.log("/lane", rr.StateChange(state="ab"[i // 10 % 2]))
+    rec.flush()
+    return path.read_bytes()
+
+
+def watch(port, viewer_url, warm, recording, shot, timeout):
+    """Open the viewer at ``viewer_url``, draw the warm-up recording ``warm`` (bytes),
+    then hand it ``recording`` (bytes) and time its frames until it is on screen."""
     deadline = time.monotonic() + timeout
-    pages = []
-    while not pages and time.monotonic() < deadline:
+    page = DevTools(WebSocket(devtools_page(port, deadline)))
+    try:
+        page.call("Performance.enable")
+        t_nav = time.monotonic()
+        page.call("Page.navigate", url=viewer_url)
+        seen = Viewing("loading")
+        first = wait_for_warm_up(page, warm, shot, deadline)
+        if first is None:
+            seen.state = classify(shot.read_bytes()) if shot.exists() else "no page"
+            return seen
+        seen.startup = time.monotonic() - t_nav
+        busy0, t0 = page.busy(), time.monotonic()
+        send_recording(page, "recording", recording)
+        return time_frames(seen, page, first, t0, busy0, shot, deadline)
+    finally:
+        page.close()
+
+
+def devtools_page(port, deadline):
+    """The DevTools WebSocket URL of the browser's page."""
+    while time.monotonic() < deadline:
         try:
             pages = [p for p in json.load(urllib.request.urlopen(
                 f"http://127.0.0.1:{port}/json", timeout=10)) if p["type"] == "page"]
+            if pages:
+                return pages[0]["webSocketDebuggerUrl"]
         except OSError:
-            time.sleep(1)
-    if not pages:
-        return Viewing("no page")
-    page = DevTools(WebSocket(pages[0]["webSocketDebuggerUrl"]))
-    page.call("Runtime.enable")
-    page.call("Performance.enable")
-    page.call("Page.navigate", url=url)
-    seen, previous, last, busy0 = Viewing("loading"), None, time.monotonic(), None
+            pass
+        time.sleep(0.5)
+    raise RuntimeError("Chromium opened no page")
+
+
+def wait_for_warm_up(page, warm, shot, deadline):
+    """Wait for the viewer's handle, push ``warm`` to it over a channel and wait for two
+    identical screenshots showing it; returns its pixels (None on a timeout)."""
+    while not page.evaluate("window._handle !== undefined"):
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(POLL)
+    send_recording(page, "warm-up", warm)
+    previous = None
     while time.monotonic() < deadline:
         time.sleep(POLL)
-        shot_data = page.call("Page.captureScreenshot", format="png").get("data")
-        if shot_data is None:           # the page was busy or navigating: try again
+        png = page.screenshot()
+        if png is None:
             continue
-        png = base64.b64decode(shot_data)
-        now = time.monotonic()
-        seen.step, last = max(seen.step, now - last), now
         shot.write_bytes(png)
-        seen.state = classify(png)
-        since = now - (page.app_started or now)
-        busy = page.busy() if page.app_started else None
-        busy0 = busy if busy0 is None else busy0
-        if seen.state == "loaded" and seen.appeared is None and page.app_started:
-            seen.appeared, seen.busy = since, busy - busy0
-        if seen.state == "error":
-            break
-        if seen.state == "loaded" and previous is not None and \
-                np.abs(pixels(png) - previous).mean() < 0.5:
-            seen.settled = since
-            break
-        previous = pixels(png) if seen.state == "loaded" else None
-    page.close()
+        now = pixels(png)
+        if classify(png) == "loaded" and previous is not None and \
+                np.abs(now - previous).mean() < 0.5:
+            return now
+        previous = now
+    return None
+
+
+def send_recording(page, channel, data):
+    """Hand the viewer the bytes of a recording over a channel of its own (the web viewer's
+    JavaScript API, as a page embedding it does)."""
+    page.evaluate(f"(() => {{ const h = window._handle; h.open_channel('{channel}', "
+                  f"'{channel}'); h.send_rrd_to_channel('{channel}', Uint8Array.from(atob("
+                  f"'{base64.b64encode(data).decode()}'), c => c.charCodeAt(0))); }})()")
+
+
+def time_frames(seen, page, first, t0, busy0, shot, deadline):
+    """Fill ``seen`` from the frames the viewer draws after being handed the recording at
+    ``t0`` (:func:`collect_frames`, :func:`appearance`); the last screenshot, full size,
+    is kept in ``shot`` and must not be the warm-up recording's (``first``)."""
+    frames = collect_frames(page, deadline)
+    png = page.screenshot()
+    if png is None:
+        return seen
+    shot.write_bytes(png)
+    seen.state = classify(png)
+    if seen.state == "loaded" and np.abs(pixels(png) - first).mean() <= SAME:
+        seen.state = "still the warm-up recording"
+        return seen
+    seen.step = max(np.diff([t0] + [when for when, _, _ in frames]), default=0.0)
+    found = appearance(frames)
+    if found is not None:
+        seen.appeared, seen.settled = found[0] - t0, frames[-1][0] - t0
+        seen.busy = found[1] - busy0
     return seen
 
 
+def collect_frames(page, deadline):
+    """``[(seconds, pixels, page busy)]`` of the frames drawn until none came for
+    :data:`QUIET` s (at half size: the browser encodes each one)."""
+    frames = []
+    for when, png in page.frames(deadline):
+        if png is not None:
+            frames.append((when, pixels(png), page.busy()))
+        elif frames and when - frames[-1][0] > QUIET:
+            break
+    return frames
+
+
+def appearance(frames):
+    """``(seconds, busy)`` of the first frame from which on every frame looks like the last
+    (within :data:`SAME`): a file of several recordings flicks through them as they
+    arrive, and the one the viewer opens is drawn in full from then on. None without
+    frames."""
+    if not frames:
+        return None
+    final, found = frames[-1][1], None
+    for when, image, busy in reversed(frames):
+        if np.abs(image - final).mean() > SAME:
+            break
+        found = (when, busy)
+    return found
+
+
 class DevTools:
-    """Calls over the DevTools protocol; notes when the viewer logs "App started."."""
+    """Calls over the DevTools protocol. The console is not listened to: with the Runtime
+    domain enabled, every one of the viewer's thousands of debug lines is serialised for
+    DevTools, which cost the page about 3 s of main-thread time here."""
 
     def __init__(self, ws):
-        self.ws, self.n, self.app_started = ws, 0, None
+        self.ws, self.n, self.events = ws, 0, []
 
     def call(self, method, **params):
-        """Send ``method`` and return its result (console messages read meanwhile)."""
+        """Send ``method`` and return its result (events read meanwhile are kept)."""
         self.n += 1
         self.ws.send(json.dumps({"id": self.n, "method": method, "params": params}))
         while True:
             reply = json.loads(self.ws.recv())
             if reply.get("id") == self.n:
                 return reply.get("result", {})
-            if reply.get("method") == "Runtime.consoleAPICalled" and self.app_started is None \
-                    and any(a.get("value") == APP_STARTED for a in reply["params"]["args"]):
-                self.app_started = time.monotonic()
+            if "method" in reply:
+                self.events.append(reply)
+
+    def evaluate(self, expression):
+        """The value of a JavaScript expression in the page."""
+        result = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
+        if "exceptionDetails" in result:
+            raise RuntimeError(f"{expression[:80]}: {result['exceptionDetails']}")
+        return result.get("result", {}).get("value")
+
+    def screenshot(self):
+        data = self.call("Page.captureScreenshot", format="png").get("data")
+        return None if data is None else base64.b64decode(data)
+
+    def frames(self, deadline):
+        """``(seconds, png)`` for each frame the compositor draws (a screencast), and
+        ``(seconds, None)`` after each quarter second without one, until ``deadline``."""
+        self.call("Page.startScreencast", format="png", everyNthFrame=1,
+                  maxWidth=WINDOW[0] // 2, maxHeight=WINDOW[1] // 2)
+        try:
+            while time.monotonic() < deadline:
+                event = self._next_event(0.25)
+                if event is None or event.get("method") != "Page.screencastFrame":
+                    yield time.monotonic(), None
+                    continue
+                self._send("Page.screencastFrameAck", sessionId=event["params"]["sessionId"])
+                yield time.monotonic(), base64.b64decode(event["params"]["data"])
+        finally:
+            self.call("Page.stopScreencast")
+
+    def _next_event(self, wait):
+        """The next message kept or received within ``wait`` s (None if none came)."""
+        if self.events:
+            return self.events.pop(0)
+        return json.loads(self.ws.recv()) if self.ws.ready(wait) else None
+
+    def _send(self, method, **params):
+        self.n += 1
+        self.ws.send(json.dumps({"id": self.n, "method": method, "params": params}))
 
     def busy(self):
         """Seconds the page's main thread has run tasks so far."""
@@ -312,6 +452,10 @@ class WebSocket:
             bytes([0x80 | 127]) + struct.pack(">Q", n))
         self.sock.sendall(bytes([0x81]) + size + mask +
                           bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+    def ready(self, wait):
+        """Whether a message has begun to arrive within ``wait`` s."""
+        return bool(select.select([self.sock], [], [], wait)[0])
 
     def recv(self):
         message = b""
@@ -386,13 +530,13 @@ def check_viewer(path, shot, timeout, limit):
                      f"{time.monotonic() - t0:.0f} s (screenshot {shot})")
     elif seen.appeared is None or seen.appeared > limit:
         when = "never seen" if seen.appeared is None else f"{seen.appeared:.1f} s"
-        found.append(f"{path}: the recording appeared {when} after the viewer started "
-                     f"(limit {limit:g} s; screenshot {shot})")
+        found.append(f"{path}: the recording appeared {when} after it was handed to the "
+                     f"viewer (limit {limit:g} s; screenshot {shot})")
     fmt = lambda v: "-" if v is None else f"{v:.1f} s"
-    return (f"{path}: viewer {seen.state}, appeared {fmt(seen.appeared)} (page busy "
-            f"{fmt(seen.busy)}) and settled {fmt(seen.settled)} after the viewer started "
-            f"(screenshots at most {seen.step:.1f} s apart; load {os.getloadavg()[0]:.1f}), "
-            f"screenshot {shot}"), found
+    return (f"{path}: viewer {seen.state}; the recording appeared {fmt(seen.appeared)} "
+            f"(page busy {fmt(seen.busy)}) and settled {fmt(seen.settled)} after it was "
+            f"handed over (frames at most {seen.step:.1f} s apart; the viewer's own start "
+            f"{fmt(seen.startup)}; load {os.getloadavg()[0]:.1f}), screenshot {shot}"), found
 
 
 def main(argv):

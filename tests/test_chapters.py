@@ -160,21 +160,28 @@ def test_outputs_exist_and_report_is_self_contained(fresh, chapter):
 
 @pytest.mark.parametrize("chapter", CHAPTERS)
 def test_recording_reads_back(fresh, chapter):
-    """One recording per run: every switched run has its states and its σ lane, every
-    recording its document; rerun's own verifier accepts the file."""
+    """One recording per run (in ``chapterN.rrd``, or one file per group of runs beyond
+    ``MAX_RECORDINGS``): every switched run has its states and its σ lane, every
+    recording its document; rerun's own verifier accepts each file."""
     from rerun.chunk import RrdReader
-    spec, rrd = CHAPTERS[chapter], fresh[chapter] / f"{chapter}.rrd"
-    reader = RrdReader(rrd)
-    recordings = reader.recordings()
-    assert all(rec.recording_id.startswith(f"{chapter}-") for rec in recordings)
-    entities = [{str(c.entity_path) for c in reader.stream(store=rec).to_chunks()}
-                for rec in recordings]
+    from pipeline.present.record import MAX_RECORDINGS
+    spec = CHAPTERS[chapter]
+    files = sorted(fresh[chapter].glob(f"{chapter}*.rrd"))
+    assert fresh[chapter] / f"{chapter}.rrd" in files
+    entities = []
+    for rrd in files:
+        reader = RrdReader(rrd)
+        recordings = reader.recordings()
+        assert 0 < len(recordings) <= MAX_RECORDINGS or len(files) == 1
+        assert all(rec.recording_id.startswith(f"{chapter}-") for rec in recordings)
+        entities += [{str(c.entity_path) for c in reader.stream(store=rec).to_chunks()}
+                     for rec in recordings]
+        verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd",
+                                 "verify", str(rrd)], capture_output=True, text=True)
+        assert verify.returncode == 0, verify.stderr
     assert all("/document" in e for e in entities)
     assert sum("/states" in e for e in entities) == spec["states"]
     assert sum("/σ" in e for e in entities) == spec["sigmas"]
-    verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify",
-                             str(rrd)], capture_output=True, text=True)
-    assert verify.returncode == 0, verify.stderr
 
 
 @pytest.mark.parametrize("chapter", RERUN)

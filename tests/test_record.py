@@ -308,6 +308,39 @@ def test_viewer_check_fails_a_recording_that_appears_after_the_limit(monkeypatch
     assert len(problems["never"]) == 1 and "'loading'" in problems["never"][0]
 
 
+def test_a_recording_appears_when_the_screen_stops_flicking_through_the_file():
+    """A file of several recordings is drawn one recording after another as they arrive:
+    the file has appeared at the first frame from which on the screen stays as it ends,
+    not at the first frame that shows any recording, nor at the last frame."""
+    other, almost, final = (np.full((4, 4, 3), v, int) for v in (40, 199, 200))
+    frames = [(1.0, other, 0.1), (2.0, final, 0.2), (3.0, other, 0.3),
+              (4.0, almost, 0.4), (5.0, final, 0.5), (6.0, final, 0.6)]
+    assert rerun_check.appearance(frames) == (4.0, 0.4)
+    assert rerun_check.appearance(frames[:3]) == (3.0, 0.3)
+    assert rerun_check.appearance([]) is None
+
+
+def test_a_large_set_of_runs_is_written_as_one_file_per_group(tmp_path):
+    """Beyond MAX_RECORDINGS runs, ``rec.rrd`` holds the group of the run the viewer opens
+    first (a switched run of the longest window that switches often) and each other
+    group a file beside it, named after the group (ASCII, made unique); at most
+    MAX_RECORDINGS runs stay in one file."""
+    from pipeline.present.record import MAX_RECORDINGS, _Run
+    rec = Recording("t", "t")
+    for k in range(MAX_RECORDINGS - 2):
+        rec.runs.append(_Run("switched", f"a {k}", "", group="case a", window=5.0))
+    rec.runs.append(_Run("switched", "b", "", group="case b", window=10.0, switches=20))
+    rec.runs.append(_Run("switched", "A!", "", group="Case A!", window=1.0))
+    assert list(rec.files(tmp_path / "rec.rrd")) == [tmp_path / "rec.rrd"]
+    rec.outputs["/alone"] = _Run("alone", "alone", "", group="loads alone")
+    files = rec.files(tmp_path / "rec.rrd")
+    assert [p.name for p in files] == ["rec.rrd", "rec-case-a.rrd", "rec-case-a-2.rrd",
+                                      "rec-loads-alone.rrd"]
+    assert [r.name for r in files[tmp_path / "rec.rrd"]] == ["b"]
+    assert [r.name for r in files[tmp_path / "rec-case-a-2.rrd"]] == ["A!"]
+    assert sum(len(runs) for runs in files.values()) == MAX_RECORDINGS + 1
+
+
 def test_classify_tells_a_recording_from_the_welcome_page():
     import io
     from PIL import Image

@@ -414,3 +414,28 @@ def test_stale_dask_scratch_of_a_killed_run_is_removed_by_the_next():
         assert scratch.name.startswith(f"sweep-dask-{os.getpid()}-")
         assert not stale.exists()
     assert not scratch.exists()
+
+
+def test_the_conclusions_stage_runs_again_after_the_index_linked_its_table(chapter_runs,
+                                                                           tmp_path):
+    """The index links ``conclusions/claims.csv`` to its HTML view. The conclusions stage
+    writes that view itself (listed in its marker), so the index adds no file to the
+    folder, and the next run of the stage (after any change to the library) replaces it
+    instead of refusing it as holding a file it did not write."""
+    import shutil
+    from pipeline import cli as pipeline_cli
+    from pipeline.present.viewer import link_viewers
+    from pipeline.runtime.outputs import read_marker
+    reports = tmp_path / "reports"
+    for chapter in ("chapter4", "chapter5", "chapter6", "chapter7"):
+        shutil.copytree(chapter_runs[chapter], reports / chapter)
+    pipeline_cli._conclusions(reports)
+    folder = reports / "conclusions"
+    before = sorted(p.name for p in folder.iterdir())
+    linked = link_viewers('<a href="conclusions/claims.csv">claims</a>', reports, "index.html")
+    assert 'href="conclusions/claims.csv.html"' in linked
+    assert sorted(p.name for p in folder.iterdir()) == before
+    assert {"claims.csv", "claims.csv.html"} <= read_marker(folder)[2]
+    pipeline_cli._conclusions(reports)           # refused before: a file it did not write
+    first_id = (folder / "claims.csv").read_text().splitlines()[1].split(",")[0]
+    assert f">{first_id}<" in (folder / "claims.csv.html").read_text()

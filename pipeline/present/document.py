@@ -349,6 +349,9 @@ class Report:
         foot = TEMPLATES.get_template("provenance.html.j2").render(rows=provenance())
         body = [link_viewers(b.html(page), base, page_name, foot) for b in self.blocks]
         recordings = sorted(p.name for p in Path(base).glob("*.rrd"))
+        # the run's own file first (the others, one per group of runs, add "-group")
+        main = min(recordings, key=len, default=None)
+        recordings.sort(key=lambda name: name != main)
         return TEMPLATES.get_template("report.html.j2").render(
             title=self.title, title_id=title_id, home=self.home, home_text=self.home_text,
             toc=_toc_tree(self.toc()), body=body, css=Markup(self.style()),

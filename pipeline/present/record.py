@@ -1,8 +1,10 @@
-"""One rerun file per chapter or study, written without a viewer and as deterministically
-as rerun 0.41 allows (fixed recording ids, no wall-clock properties, no log time,
-blueprint ids derived from the recording id and the view's place).
+"""One rerun file per chapter or study (or, beyond :data:`MAX_RECORDINGS` runs, one per
+group of runs: the web viewer's time to show a file grows with its recordings), written
+without a viewer and as deterministically as rerun 0.41 allows (fixed recording ids, no
+wall-clock properties, no log time, blueprint ids derived from the recording id and the
+view's place).
 
-The file holds **one recording per run**, listed by name under *Sources* in the viewer's
+A file holds **one recording per run**, listed by name under *Sources* in the viewer's
 left panel, and one default blueprint per kind of run, so the viewer lays out a handful of
 views whatever the number of runs: what the web viewer takes to open a file grows with its
 views (chapter 6 with 151 views: 46 s after the viewer's start, with 9: 11–15 s, while a
@@ -54,9 +56,14 @@ PRETTY = {"d_delta": "Δδ", "d_omega": "Δω", "d_Eq": "ΔE′q", "d_Efd": "ΔE
 _NAMES = re.compile(r"(?<![\w])(" + "|".join(PRETTY) + r")(?![\w])")
 # the thesis's per-unit model (a model or study file's `units` adds to or overrides these)
 UNITS = {"d_delta": "rad", "d_omega": "pu", "d_Eq": "pu", "d_Efd": "pu"}
-OFF_SCALE = 50.0     # a loop alone this many times larger than the switched run is cut there
+OFF_SCALE = 5.0      # a loop alone this many times larger than the switched run is cut there
+                     # (an unstable loop alone would frame the view on itself)
 LANE = "σ"           # the lane's entity: the viewer prints its path above the lane
 BUSY_SWITCHES = 10   # the run the viewer opens on switches at least this often, if one does
+# Recordings per file: the web viewer's time to show a file grows with them (chapter 6's 30
+# in one file: 3.1-4.6 s, 8 of them: 2.0-3.4 s, in software rendering here); a larger set
+# is written as one file per group of runs.
+MAX_RECORDINGS = 12
 SWITCHED_APP, ALONE_APP = "", "-loops-alone"      # application id suffixes (ASCII)
 
 
@@ -92,6 +99,7 @@ class _Run:
     kind: str            # "switched" or "alone"
     name: str            # shown under Sources: "scenario 1 · mB · Δδ"
     summary: str         # Markdown heading its document
+    group: str = ""      # the runs' group ("scenario 1"): a file of its own in a large set
     items: list = field(default_factory=list)
     window: float | None = None
     has_xsx: bool = False
@@ -143,8 +151,8 @@ class Recording:
         # "switched" as a group says nothing here: every recording of the kind is one
         name = " · ".join(pretty(part) for part in tab if part != "switched")
         quantity, unit = self._quantity(trace.output, f"{base} {title} {' '.join(tab)}")
-        run = _Run("switched", name, "", window=window, has_xsx=trace.g is not None,
-                   switches=trace.n_switches)
+        run = _Run("switched", name, "", group=str(tab[0]), window=window,
+                   has_xsx=trace.g is not None, switches=trace.n_switches)
         labels = [pretty(label) for label in trace.labels]
         _log_outputs(run, trace, labels, quantity, unit)
         _log_sigma(run, trace, labels[:-1])
@@ -158,8 +166,10 @@ class Recording:
         if origin not in self.outputs:
             label = f"{pretty(tab)} · {pretty(title)}"
             self.outputs[origin] = _Run("alone", label, f"## {label}\n\nEach loop alone from "
-                                        "the same start; its switched runs are the other "
-                                        "recordings.", window=window)
+                                        "the same start; the switched runs are recordings "
+                                        "of their own (in this file, or in the files beside "
+                                        "it when there are many).", group=str(tab),
+                                        window=window)
         run = self.outputs[origin]
         quantity, _ = self._quantity(None, f"{origin} {title}")
         run.items.append((f"{pretty(name)} · {quantity}", np.asarray(t, float),
@@ -186,12 +196,37 @@ class Recording:
             kind, window, any(r.has_xsx for r in runs))
 
     def write(self, path):
-        """Write every run as a recording of its own into ``path`` (one file, with its
-        footer): each is written apart, then joined (:func:`_merge`)."""
-        path = Path(path)
+        """Write every run as a recording of its own (each written apart, then joined by
+        :func:`_merge`): all into ``path``, or, beyond :data:`MAX_RECORDINGS`, one file
+        per group of runs (:meth:`files`). Returns the paths written."""
+        files, k = self.files(path), 0
+        for file, runs in files.items():
+            self._write_file(file, runs, k)
+            k += len(runs)
+        return list(files)
+
+    def files(self, path):
+        """``{file: runs}``: every run in ``path`` when there are at most
+        :data:`MAX_RECORDINGS`; else ``path`` holds the group of the run the viewer opens
+        first (:meth:`_ordered`) and each other group is ``<stem>-<group>.rrd`` beside it,
+        in the order the groups were logged."""
+        path, runs = Path(path), self.items
+        if len(runs) <= MAX_RECORDINGS:
+            return {path: runs}
+        first = self._ordered(runs)[-1].group
+        groups = [first] + list(dict.fromkeys(r.group for r in runs if r.group != first))
+        taken, files = {path.stem}, {}
+        for group in groups:
+            stem = path.stem if group == first else _unique(f"{path.stem}-{_slug(group)}",
+                                                             taken)
+            files[path.with_name(stem + path.suffix)] = [r for r in runs if r.group == group]
+        return files
+
+    def _write_file(self, path, runs, start):
+        """``runs`` into the file ``path`` (recording ids numbered from ``start``)."""
         with tempfile.TemporaryDirectory() as tmp:
             parts, first = [], set()
-            for k, run in enumerate(self._ordered()):
+            for k, run in enumerate(self._ordered(runs), start):
                 app = self.application_id + (SWITCHED_APP if run.kind == "switched"
                                               else ALONE_APP)
                 part = Path(tmp) / f"{k:03d}.rrd"
@@ -202,14 +237,15 @@ class Recording:
                 parts.append(part)
             _merge(parts, path)
 
-    def _ordered(self):
-        """The order in the file: the viewer opens its last recording, so the default run
+    @staticmethod
+    def _ordered(runs):
+        """The order in a file: the viewer opens its last recording, so the default run
         comes last (the Sources list sorts them by name anyway): the first switched run
         of the longest window (the window every run's views open on, so that the run
         first seen fills it) that switches at least :data:`BUSY_SWITCHES` times (σ's
         views then show something), else the first of the longest window."""
-        runs = [r for r in self.items if r.kind != "switched"] + \
-               [r for r in self.items if r.kind == "switched"]
+        runs = [r for r in runs if r.kind != "switched"] + \
+               [r for r in runs if r.kind == "switched"]
         switched = [k for k, r in enumerate(runs) if r.kind == "switched"]
         if not switched:
             return runs
@@ -217,6 +253,21 @@ class Recording:
         longest = [k for k in switched if span(k) == max(span(j) for j in switched)]
         first = next((k for k in longest if runs[k].switches >= BUSY_SWITCHES), longest[0])
         return runs[:first] + runs[first + 1:] + [runs[first]]
+
+
+def _slug(group):
+    """A group's name in a file name: ASCII letters and digits, ``-`` between words."""
+    return re.sub(r"[^0-9a-z]+", "-", group.lower()).strip("-") or "runs"
+
+
+def _unique(stem, taken):
+    """``stem``, or ``stem-2``, ``stem-3``… when taken (and then recorded in ``taken``)."""
+    name, n = stem, 1
+    while name in taken:
+        n += 1
+        name = f"{stem}-{n}"
+    taken.add(name)
+    return name
 
 
 # -- what a switched run logs --------------------------------------------------------------

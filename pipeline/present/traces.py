@@ -246,9 +246,10 @@ def sampled_trace(t, outputs, sigma, X, state_names, S=None, energy_from=0.0,
                          float(t[-1]), output=output)
 
 
-def _sliding_samples(run, segments, step):
-    """``1 + γ`` on the grid inside each sliding interval and at its two ends, NaN between
-    intervals (so the viewer does not join them)."""
+def _sliding_samples(run, segments, step, tol=TOLERANCE):
+    """``1 + γ`` inside each sliding interval, evaluated on the grid and at the interval's
+    two ends and thinned (:func:`decimate`, the ends kept), NaN between intervals (so the
+    viewer does not join them)."""
     ts, vs = [], []
     for (kind, a, b) in segments:
         if kind != SLIDING:
@@ -262,4 +263,6 @@ def _sliding_samples(run, segments, step):
         vs.append(run.sigma(tt))
     if not ts:
         return np.empty(0), np.empty(0)
-    return np.concatenate(ts), np.concatenate(vs)
+    t, v = np.concatenate(ts), np.concatenate(vs)
+    kept = decimate(t, v, tol)
+    return t[kept], v[kept]
