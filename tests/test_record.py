@@ -334,10 +334,10 @@ def test_a_large_set_of_runs_is_written_as_one_file_per_group(tmp_path):
     assert list(rec.files(tmp_path / "rec.rrd")) == [tmp_path / "rec.rrd"]
     rec.outputs["/alone"] = _Run("alone", "alone", "", group="loads alone")
     files = rec.files(tmp_path / "rec.rrd")
-    assert [p.name for p in files] == ["rec.rrd", "rec-case-a.rrd", "rec-case-a-2.rrd",
+    assert [p.name for p in files] == ["rec.rrd", "rec-case-a.rrd", "rec-case-a-1.rrd",
                                       "rec-loads-alone.rrd"]
     assert [r.name for r in files[tmp_path / "rec.rrd"]] == ["b"]
-    assert [r.name for r in files[tmp_path / "rec-case-a-2.rrd"]] == ["A!"]
+    assert [r.name for r in files[tmp_path / "rec-case-a-1.rrd"]] == ["A!"]
     assert sum(len(runs) for runs in files.values()) == MAX_RECORDINGS + 1
 
 

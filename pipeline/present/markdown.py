@@ -12,7 +12,7 @@ import re
 
 from markdown_it import MarkdownIt
 
-__all__ = ["slug", "render", "render_inline", "headings", "strip_links"]
+__all__ = ["slug", "unique", "render", "render_inline", "headings", "strip_links"]
 
 _LINK = re.compile(r"\[([^\]]*)\]\([^)]*\)")
 
@@ -35,8 +35,12 @@ def slug(text, taken=None):
     """
     plain = re.sub(r"[`*]|" + _LINK.pattern, r"\1", str(text)).strip().lower()
     base = re.sub(r"[^\w\- ]", "", plain).replace(" ", "-") or "section"
-    if taken is None:
-        return base
+    return base if taken is None else unique(base, taken)
+
+
+def unique(base, taken):
+    """``base``, or ``base-1``, ``base-2``… when taken; the name returned is added to
+    ``taken`` (a set)."""
     name, n = base, 0
     while name in taken:
         n += 1

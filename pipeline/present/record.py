@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.present.markdown import unique
 # the trace API is re-exported: pipeline.present.artifacts and older callers import it here
 from pipeline.present.traces import (RECORD_STEP, SLIDING, TOLERANCE, SwitchedTrace, decimate,
                                      exact_trace, record_grid, running_energy, sampled_trace)
@@ -217,8 +218,8 @@ class Recording:
         groups = [first] + list(dict.fromkeys(r.group for r in runs if r.group != first))
         taken, files = {path.stem}, {}
         for group in groups:
-            stem = path.stem if group == first else _unique(f"{path.stem}-{_slug(group)}",
-                                                             taken)
+            stem = path.stem if group == first else unique(f"{path.stem}-{_slug(group)}",
+                                                            taken)
             files[path.with_name(stem + path.suffix)] = [r for r in runs if r.group == group]
         return files
 
@@ -258,16 +259,6 @@ class Recording:
 def _slug(group):
     """A group's name in a file name: ASCII letters and digits, ``-`` between words."""
     return re.sub(r"[^0-9a-z]+", "-", group.lower()).strip("-") or "runs"
-
-
-def _unique(stem, taken):
-    """``stem``, or ``stem-2``, ``stem-3``… when taken (and then recorded in ``taken``)."""
-    name, n = stem, 1
-    while name in taken:
-        n += 1
-        name = f"{stem}-{n}"
-    taken.add(name)
-    return name
 
 
 # -- what a switched run logs --------------------------------------------------------------
